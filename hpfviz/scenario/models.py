@@ -1,0 +1,247 @@
+"""The scenario format: the one schema for files, API bodies, CLI JSON and the OpenAPI doc.
+
+Coordinates are metres, origin at the lower-left corner of the world, y up.  The outer
+border of the world is a wall.  Caps come from :mod:`hpfviz.limits`.
+
+Example (accepted exactly as written)::
+
+    {"name": "room",
+     "world": {"width": 10.0, "height": 10.0, "resolution": 0.05},
+     "obstacles": [{"kind": "rect", "x": 3.2, "y": 0.0, "w": 0.2, "h": 6.8},
+                   {"kind": "circle", "x": 5.0, "y": 5.0, "r": 0.5},
+                   {"kind": "polygon", "points": [[1, 1], [2, 1], [1.5, 2]]}],
+     "start": [1.6, 1.5], "goal": [8.6, 8.6],
+     "field": {"bc": "neumann"},
+     "robot": {"kind": "point", "mass": 1.0}}
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .. import limits
+from ..field import geometry as geo
+from ..field.grid import Grid, disk_cells, rasterize
+
+Point = tuple[float, float]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=False)
+
+
+# --------------------------------------------------------------------------- world
+class World(_Model):
+    """The rectangular world ``[0, width] x [0, height]`` and its grid cell size."""
+
+    width: float = Field(gt=0, le=limits.MAX_WORLD_SIZE_M, description="World width [m].")
+    height: float = Field(gt=0, le=limits.MAX_WORLD_SIZE_M, description="World height [m].")
+    resolution: float = Field(gt=0, description="Grid cell size h [m].")
+
+    @model_validator(mode="after")
+    def _cap_cells(self) -> "World":
+        nx = round(self.width / self.resolution)
+        ny = round(self.height / self.resolution)
+        if nx < 2 or ny < 2:
+            raise ValueError(
+                f"world.resolution {self.resolution} m gives a {nx}x{ny} grid; at least 2x2 cells are needed"
+            )
+        if nx * ny > limits.MAX_CELLS:
+            raise ValueError(
+                f"world grid {nx}x{ny} = {nx * ny} cells exceeds the cap of {limits.MAX_CELLS} cells "
+                "(raise world.resolution or set HPFVIZ_MAX_CELLS)"
+            )
+        return self
+
+    def grid(self) -> Grid:
+        return Grid.for_world(self.width, self.height, self.resolution)
+
+
+# ----------------------------------------------------------------------- obstacles
+class RectObstacle(_Model):
+    """Axis-aligned rectangle; ``x, y`` is its lower-left corner [m]."""
+
+    kind: Literal["rect"] = "rect"
+    x: float
+    y: float
+    w: float = Field(gt=0, description="Width [m].")
+    h: float = Field(gt=0, description="Height [m].")
+
+    def to_shape(self) -> geo.Rect:
+        return geo.Rect(self.x, self.y, self.w, self.h)
+
+
+class CircleObstacle(_Model):
+    """Disk with centre ``x, y`` and radius ``r`` [m]."""
+
+    kind: Literal["circle"] = "circle"
+    x: float
+    y: float
+    r: float = Field(gt=0, description="Radius [m].")
+
+    def to_shape(self) -> geo.Circle:
+        return geo.Circle(self.x, self.y, self.r)
+
+
+class PolygonObstacle(_Model):
+    """Simple polygon given by its vertices ``[[x, y], ...]`` [m] (at least 3)."""
+
+    kind: Literal["polygon"] = "polygon"
+    points: list[Point] = Field(min_length=3, max_length=limits.MAX_POLYGON_POINTS)
+
+    @field_validator("points")
+    @classmethod
+    def _non_degenerate(cls, pts: list[Point]) -> list[Point]:
+        a = np.asarray(pts, dtype=float)
+        area = 0.5 * abs(np.dot(a[:, 0], np.roll(a[:, 1], -1)) - np.dot(a[:, 1], np.roll(a[:, 0], -1)))
+        if area <= 0:
+            raise ValueError("polygon has zero area (collinear or repeated points)")
+        return pts
+
+    def to_shape(self) -> geo.Polygon:
+        return geo.Polygon(tuple((float(x), float(y)) for x, y in self.points))
+
+
+Obstacle = Annotated[Union[RectObstacle, CircleObstacle, PolygonObstacle], Field(discriminator="kind")]
+
+
+# --------------------------------------------------------------------------- field
+class DirectionalRegion(_Model):
+    """NAHPF directional constraint (paper Fig. 3): inside the rectangle
+    ``[x, x+w] x [y, y+h]`` travel is permitted only along ``direction`` (degrees,
+    0 = +x, 90 = +y).  Realised by anisotropic conductivity (``hpfviz.field``)."""
+
+    x: float
+    y: float
+    w: float = Field(gt=0)
+    h: float = Field(gt=0)
+    direction_deg: float = Field(description="Permitted direction of travel [deg], 0 = +x.")
+    strength: float = Field(default=20.0, gt=1.0, le=1e4, description="Anisotropy ratio (>1).")
+
+
+class FieldSpec(_Model):
+    """How the harmonic potential is built.
+
+    ``neumann`` (paper eq. 1): walls/obstacles insulating, V = 1 at the start disk,
+    V = 0 at the goal disk.  ``dirichlet`` (Connolly): walls/obstacles V = 1, goal V = 0.
+    """
+
+    bc: Literal["neumann", "dirichlet"] = "neumann"
+    terminal_radius: float | None = Field(
+        default=None,
+        ge=0,
+        description="Radius [m] of the start/goal disks held at V = 1 / V = 0; "
+        "default half a cell (the cell containing the point).",
+    )
+    inflate: float = Field(default=0.0, ge=0, description="Grow every obstacle by this margin [m] (robot radius).")
+    regions: list[DirectionalRegion] = Field(default_factory=list, max_length=100)
+
+
+# --------------------------------------------------------------------------- robot
+class PointRobot(_Model):
+    """Holonomic point mass, state (x, y, vx, vy)."""
+
+    kind: Literal["point"] = "point"
+    mass: float = Field(default=1.0, gt=0, le=1e6, description="Mass m [kg] (eq. 3 uses 1 kg).")
+
+
+class DiffDriveRobot(_Model):
+    """Differential-drive robot (eq. 8-9 kinematic, 11-12 dynamic)."""
+
+    kind: Literal["diff-drive"] = "diff-drive"
+    mass: float = Field(default=1.0, gt=0, le=1e6, description="Mass M [kg].")
+    wheel_radius: float = Field(default=0.08, gt=0, le=10, description="Wheel radius r [m].")
+    width: float = Field(default=0.4, gt=0, le=100, description="Axle width W [m].")
+    theta0: float = Field(default=math.pi / 2, ge=-10 * math.pi, le=10 * math.pi, description="Initial heading [rad].")
+
+
+Robot = Annotated[Union[PointRobot, DiffDriveRobot], Field(discriminator="kind")]
+
+
+# ------------------------------------------------------------------------ scenario
+class Scenario(_Model):
+    """A world, its obstacles, start and goal, how to build the field, and the robot."""
+
+    name: str = Field(default="untitled", max_length=200)
+    description: str = Field(default="", max_length=5000)
+    world: World
+    obstacles: list[Obstacle] = Field(default_factory=list, max_length=limits.MAX_OBSTACLES)
+    start: Point
+    goal: Point
+    field: FieldSpec = Field(default_factory=FieldSpec)
+    robot: Robot = Field(default_factory=PointRobot)
+
+    # -- derived geometry (cheap, not cached: scenarios are small) -------------------
+    def shapes(self) -> list[geo.Shape]:
+        return [o.to_shape() for o in self.obstacles]
+
+    def grid(self) -> Grid:
+        return self.world.grid()
+
+    def occupancy(self) -> np.ndarray:
+        """Blocked cells ``(ny, nx)`` bool by the rule in :mod:`hpfviz.field.grid`."""
+        return rasterize(self.shapes(), self.grid(), inflate=self.field.inflate)
+
+    def terminal_radius(self) -> float:
+        r = self.field.terminal_radius
+        return 0.5 * self.world.resolution if r is None else r
+
+    @model_validator(mode="after")
+    def _check_in_world(self) -> "Scenario":
+        w, h = self.world.width, self.world.height
+        for label, (px, py) in (("start", self.start), ("goal", self.goal)):
+            if not (0.0 < px < w and 0.0 < py < h):
+                raise ValueError(f"{label} {[px, py]} lies outside the world (0, {w}) x (0, {h})")
+        return self
+
+    def check_layout(self) -> "Scenario":
+        """Semantic checks that need the geometry: start/goal inside an obstacle or a blocked
+        cell, goal unreachable from the start.  Raises a pydantic ``ValidationError`` whose
+        ``loc`` names the field.
+
+        Kept apart from structural validation on purpose: an editor (or the issue's example,
+        whose start lies inside its triangle) may hold such a layout while it is being edited;
+        every solve and simulation calls this first, so it is never *used* in that state."""
+        problems: list[tuple[str, str]] = []
+        shapes = self.shapes()
+        for label, p in (("start", self.start), ("goal", self.goal)):
+            for i, s in enumerate(shapes):
+                if bool(s.contains(np.array(p[0]), np.array(p[1]))):
+                    problems.append((label, f"{list(p)} lies inside obstacles[{i}] ({self.obstacles[i].kind})"))
+                    break
+        if not problems:
+            problems = self._reachability_problems()
+        if problems:
+            raise ValidationError.from_exception_data(
+                "Scenario",
+                [
+                    {"type": "value_error", "loc": (loc,), "input": getattr(self, loc, None),
+                     "ctx": {"error": ValueError(msg)}}
+                    for loc, msg in problems
+                ],
+            )
+        return self
+
+    def _reachability_problems(self) -> list[tuple[str, str]]:
+        from scipy import ndimage
+
+        grid = self.grid()
+        blocked = self.occupancy()
+        r = self.terminal_radius()
+        out = []
+        cells = {}
+        for label, p in (("start", self.start), ("goal", self.goal)):
+            cells[label] = disk_cells(grid, p, r) & ~blocked
+            if not cells[label].any():
+                out.append((label, f"{list(p)} falls in a blocked grid cell (obstacle or inflation margin)"))
+        if out:
+            return out
+        labels, _ = ndimage.label(~blocked)
+        sl, gl = labels[cells["start"]], labels[cells["goal"]]
+        if not np.intersect1d(sl[sl > 0], gl[gl > 0]).size:
+            out.append(("goal", "is unreachable from the start: no free path of grid cells connects them"))
+        return out

@@ -1,0 +1,16 @@
+"""The HPF field engine (paper eq. 1): pure numerics on a cell-centred grid.
+
+``solve(blocked, grid, start, goal, ...) -> Field`` and ``solve_field(scenario, ...)``;
+see :mod:`hpfviz.field.engine`.  Nothing here imports pydantic, fastapi or viser.
+"""
+
+from .engine import Field, solve, solve_field, solve_problem
+from .grid import Grid
+from .guidance import FieldStats, TraceBatch
+from .problem import Problem, build_problem
+from .solvers import METHODS, SolveInfo
+
+__all__ = [
+    "Field", "SolveInfo", "FieldStats", "TraceBatch", "solve", "solve_field", "solve_problem", "Grid",
+    "Problem", "build_problem", "METHODS",
+]

@@ -1,0 +1,256 @@
+"""The field engine: ``solve`` a layout into a :class:`Field` (paper eq. 1) and query it.
+
+Pure numpy/scipy/pyamg; the scenario is duck-typed in :func:`solve_field` (no pydantic here).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from .grid import Grid
+from .guidance import (
+    ROUNDOFF,
+    FieldStats,
+    TraceBatch,
+    add_ghosts,
+    bilinear,
+    cell_descent,
+    trace_batch,
+    unitize,
+)
+from .problem import Problem, build_problem
+from .solvers import SolveInfo, rel_residual, solve_linear
+
+
+@dataclass(eq=False)
+class Field:
+    """A solved harmonic potential on a grid.
+
+    ``potential (ny, nx)`` the true harmonic V (dimensionless, NaN off ``free``);
+    ``descent (ny, nx, 2)`` = -grad V per cell [1/m] (x, y components) from the flatness-
+    remedied field (see :mod:`hpfviz.field.flatness`), 0 on the goal cells, ghost values in
+    obstacle cells next to free space; ``blocked``/``free`` ``(ny, nx)`` bool; ``start``,
+    ``goal`` (x, y) [m]; ``start_cells``/``goal_cells`` ``(ny, nx)`` bool terminal disks.
+    """
+
+    grid: Grid
+    bc: str
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    blocked: np.ndarray
+    free: np.ndarray
+    potential: np.ndarray
+    descent: np.ndarray
+    info: SolveInfo
+    stats: FieldStats
+    start_cells: np.ndarray
+    goal_cells: np.ndarray
+    terminal_radius: float
+    regions: tuple = ()
+    problem: Problem | None = dc_field(default=None, repr=False)
+    _cache: dict = dc_field(default_factory=dict, repr=False)
+
+    # ------------------------------------------------------------------ sampling
+    def guidance(self, points, t=None, unit: bool = False) -> np.ndarray:
+        """-grad V [1/m] bilinearly sampled at world ``points (N, 2)`` [m] -> ``(N, 2)``.
+
+        ``t`` is accepted and ignored (a time-varying analytic field shares this signature).
+        ``unit=True`` returns unit vectors (0 where |grad V| = 0).  Points in obstacles or
+        outside the world get the ghost / clamped nearest values, never NaN."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        g = bilinear(self.descent, self.grid.resolution, p)
+        g = np.nan_to_num(g)
+        return unitize(g) if unit else g
+
+    def value(self, points) -> np.ndarray:
+        """Potential V (N,) at world points: the value of the containing cell (NaN off ``free``)."""
+        c = self.grid.cell_of(np.atleast_2d(points))
+        return self.potential[c[:, 0], c[:, 1]]
+
+    def goal_radius(self) -> float:
+        """Distance [m] from the goal at which a trace counts as arrived (within a cell)."""
+        return self.terminal_radius + 1.0 * self.grid.resolution
+
+    def trace_many(self, starts, *, step=None, max_length=None) -> TraceBatch:
+        """Kinematic traces (eq. 2, normalised steps) from ``starts (N, 2)`` [m], vectorised."""
+        h = self.grid.resolution
+        step = 0.5 * h if step is None else float(step)
+        if max_length is None:
+            max_length = 4.0 * self.grid.nx * self.grid.ny * h / 4.0 + 10 * (self.grid.width + self.grid.height)
+        max_steps = int(np.ceil(max_length / step))
+        return trace_batch(
+            lambda p: self.guidance(p, unit=True), self.blocked, h, np.atleast_2d(starts), self.goal,
+            self.goal_radius(), step=step, max_steps=max_steps,
+        )
+
+    def trace(self, start=None, *, max_length=None, step=None) -> np.ndarray:
+        """Kinematic path x' = -grad V (eq. 2) from ``start`` (x, y) [m] (default the
+        scenario start) -> ``(M, 2)`` points [m]; normalised RK2 steps of ``step`` (default
+        h/2); stops within a cell of the goal, when stuck, or after ``max_length`` [m]."""
+        h = self.grid.resolution
+        start = self.start if start is None else start
+        step = 0.5 * h if step is None else float(step)
+        if max_length is None:
+            max_length = self.grid.nx * self.grid.ny * h + 10 * (self.grid.width + self.grid.height)
+        _, paths = trace_batch(
+            lambda p: self.guidance(p, unit=True), self.blocked, h, np.atleast_2d(start), self.goal,
+            self.goal_radius(), step=step, max_steps=int(np.ceil(max_length / step)), keep_path=True,
+        )
+        return paths[0]
+
+    def to_json(self) -> dict:
+        """Summary for the CLI / API (plain JSON types)."""
+        s, i = self.stats, self.info
+
+        def f(x):
+            return None if x is None or not np.isfinite(x) else float(x)
+
+        return {
+            "grid": [self.grid.nx, self.grid.ny],
+            "resolution": self.grid.resolution,
+            "bc": self.bc,
+            "free_cells": int(s.free_cells),
+            "unreachable_cells": int(s.unreachable_cells),
+            "solver": i.method,
+            "iterations": int(i.iterations),
+            "residual": f(i.residual),
+            "solve_s": float(i.solve_s),
+            "setup_s": float(i.setup_s),
+            "warm_started": bool(i.warm_started),
+            "reused_factor": bool(i.reused_factor),
+            "nahpf_iterations": int(i.nahpf_iterations),
+            "flat_cells": int(s.flat_cells),
+            "min_grad": f(s.min_grad),
+            "median_grad": f(s.median_grad),
+            "flatness_remedy": s.remedy,
+            "remedy_levels": int(s.remedy_levels),
+            "flat_cells_after_remedy": int(s.flat_cells_after),
+            "min_descent": f(s.min_descent),
+            "regions": len(self.regions),
+        }
+
+
+def raw_stats(V, g, domain, goal_cells, blocked, h) -> tuple[float, float, int]:
+    """(min |grad V|, median |grad V|, number of cells below round-off) over domain \\ goal."""
+    m = domain & ~goal_cells
+    if not m.any():
+        return 0.0, 0.0, 0
+    mag = np.linalg.norm(g[m], axis=1)
+    flat = int((mag * h <= ROUNDOFF).sum())
+    return float(mag.min()), float(np.median(mag)), flat
+
+
+def _initial_guess(prob: Problem, idx, warm: "Field | None", bc: str):
+    if warm is None or warm.potential.shape != prob.domain.shape:
+        return None
+    v = warm.potential[idx >= 0]
+    ok = np.isfinite(v)
+    if not ok.any():
+        return None
+    fill = 1.0 if bc == "dirichlet" else float(np.mean(v[ok]))
+    return np.where(ok, v, fill)
+
+
+def solve(
+    blocked,
+    grid: Grid,
+    start,
+    goal,
+    *,
+    bc: str = "neumann",
+    method: str = "amg",
+    tol: float = 1e-10,
+    terminal_radius: float | None = None,
+    regions=(),
+    warm: "Field | None" = None,
+    progress=None,
+    flatness: str = "relative",
+) -> Field:
+    """Solve the HPF of a layout.
+
+    ``blocked (ny, nx)`` bool, ``grid`` its :class:`Grid`, ``start``/``goal`` (x, y) [m];
+    ``bc`` 'neumann' (eq. 1) or 'dirichlet'; ``method`` 'amg' | 'direct' | 'sor' | 'gmg';
+    ``tol`` relative residual; ``terminal_radius`` [m] of the start/goal disks (default
+    h/2: the containing cell); ``regions`` NAHPF directional regions (objects with x, y, w, h,
+    direction_deg, strength); ``warm`` a previous Field (initial guess / factor reuse);
+    ``progress(iteration, residual)`` optional callback; ``flatness`` 'relative' (nested
+    relative re-solves, :mod:`hpfviz.field.flatness`) or 'none'.
+    """
+    from ..errors import UserError
+
+    t0 = time.perf_counter()
+    h = grid.resolution
+    r = 0.5 * h if terminal_radius is None else float(terminal_radius)
+    blocked = np.asarray(blocked, dtype=bool)
+    regions = tuple(regions or ())
+    if regions:
+        from .nahpf import solve_nahpf
+
+        prob, s_cells, g_cells, V, info = solve_nahpf(
+            blocked, grid, start, goal, bc=bc, method=method, tol=tol, terminal_radius=r,
+            regions=regions, warm=warm, progress=progress,
+        )
+    else:
+        prob, s_cells, g_cells = build_problem(blocked, grid, start, goal, bc=bc, terminal_radius=r)
+        V, info = solve_problem(prob, method=method, tol=tol, warm=warm, progress=progress)
+    if flatness not in ("relative", "none"):
+        raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
+    g_raw = cell_descent(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
+    mn, med, flat = raw_stats(V, g_raw, prob.domain, g_cells, blocked, h)
+    levels = 0
+    g = g_raw
+    if flatness == "relative" and flat > 0:
+        from .flatness import relative_descent
+
+        g, levels = relative_descent(prob, V, g_raw, method="direct")
+    g = g.copy()
+    g[g_cells] = 0.0
+    mag = np.linalg.norm(g[prob.domain & ~g_cells], axis=1) if (prob.domain & ~g_cells).any() else np.zeros(1)
+    stats = FieldStats(
+        min_grad=mn, median_grad=med, flat_cells=flat,
+        free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),
+        remedy=flatness if flat > 0 else "none", remedy_levels=levels,
+        flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
+    )
+    descent = add_ghosts(g, prob.domain)
+    descent[g_cells] = 0.0
+    info.solve_s = time.perf_counter() - t0
+    return Field(
+        grid=grid, bc=bc, start=tuple(map(float, start)), goal=tuple(map(float, goal)), blocked=blocked,
+        free=prob.domain.copy(), potential=V, descent=descent, info=info, stats=stats,
+        start_cells=s_cells, goal_cells=g_cells, terminal_radius=r, regions=regions, problem=prob,
+    )
+
+
+def solve_problem(prob: Problem, *, method="amg", tol=1e-10, warm=None, progress=None, x0=None):
+    """Solve one :class:`Problem`; returns ``(V (ny, nx), SolveInfo)``."""
+    t0 = time.perf_counter()
+    A, b, idx = prob.system()
+    if x0 is None:
+        x0 = _initial_guess(prob, idx, warm, "dirichlet" if prob.wall_c else "neumann")
+    if A.shape[0] == 0:
+        return prob.assemble(np.zeros(0)), SolveInfo(method, 0, 0.0, time.perf_counter() - t0)
+    x, extra = solve_linear(method, A, b, x0, tol=tol, idx=idx, progress=progress)
+    info = SolveInfo(
+        method=method, iterations=int(extra.get("iterations", 0)), residual=rel_residual(A, b, x),
+        solve_s=time.perf_counter() - t0, warm_started=x0 is not None, setup_s=float(extra.get("setup_s", 0.0)),
+        unknowns=int(A.shape[0]),
+    )
+    return prob.assemble(x), info
+
+
+def solve_field(scenario, **options) -> Field:
+    """Solve the field of a scenario (duck-typed: ``check_layout()``, ``occupancy()``,
+    ``grid()``, ``start``, ``goal``, ``field.bc``, ``field.regions``, ``terminal_radius()``).
+
+    Options override the scenario's ``bc``, ``terminal_radius``, ``regions`` and pass on to
+    :func:`solve` (``method``, ``tol``, ``warm``, ``progress``, ``flatness``)."""
+    scenario.check_layout()
+    spec = getattr(scenario, "field", None)
+    options.setdefault("bc", getattr(spec, "bc", "neumann"))
+    options.setdefault("terminal_radius", scenario.terminal_radius())
+    options.setdefault("regions", tuple(getattr(spec, "regions", ()) or ()))
+    return solve(scenario.occupancy(), scenario.grid(), scenario.start, scenario.goal, **options)

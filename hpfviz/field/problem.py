@@ -1,0 +1,203 @@
+"""Boundary settings -> a sparse linear system (cell-centred 5-point finite volumes).
+
+Pure numpy/scipy.  The unknowns are the *domain* cells (free cells 4-connected to the goal)
+that are not held at a fixed value.  Every face between two domain cells carries a
+conductance ``c`` (1 for the isotropic Laplacian, eq. 1; direction dependent for NAHPF,
+:mod:`hpfviz.field.nahpf`).  A face between a domain cell and a blocked cell or the outside
+of the world is
+
+* ``neumann`` (paper eq. 1): insulating, conductance 0 (zero normal flux);
+* ``dirichlet`` (Connolly): a ghost cell at the wall held at V = 1, conductance 1 (the wall
+  value sits one cell spacing away, at the blocked cell centre).
+
+Face arrays: ``cx (ny, nx+1)``: ``cx[iy, ix]`` is the face between cells ``(iy, ix-1)`` and
+``(iy, ix)`` (column 0 and nx are the outer walls); ``cy (ny+1, nx)`` likewise in y.
+The discrete equation at an unknown cell i is ``sum_f c_f (V_i - V_nb(f)) = 0`` — a weighted
+average, hence the discrete maximum principle.  The matrix is a symmetric M-matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy import ndimage
+
+from .grid import Grid, disk_cells
+
+WALL_VALUE = 1.0
+"""Dirichlet value of blocked cells and of the outside of the world (Connolly)."""
+
+
+def reachable(free: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """Cells of ``free (ny, nx)`` 4-connected to any cell of ``seeds (ny, nx)`` (bool)."""
+    labels, _ = ndimage.label(free)
+    ids = np.unique(labels[seeds & free])
+    ids = ids[ids > 0]
+    return np.isin(labels, ids) if ids.size else np.zeros_like(free)
+
+
+def interior_faces(domain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of faces between two domain cells: ``fx (ny, nx+1)``, ``fy (ny+1, nx)``."""
+    ny, nx = domain.shape
+    fx = np.zeros((ny, nx + 1), dtype=bool)
+    fy = np.zeros((ny + 1, nx), dtype=bool)
+    fx[:, 1:-1] = domain[:, 1:] & domain[:, :-1]
+    fy[1:-1, :] = domain[1:, :] & domain[:-1, :]
+    return fx, fy
+
+
+def wall_faces(domain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of faces between a domain cell and a non-domain cell or the outside."""
+    ny, nx = domain.shape
+    pad = np.zeros((ny, nx + 2), dtype=bool)
+    pad[:, 1:-1] = domain
+    wx = pad[:, 1:] ^ pad[:, :-1]
+    pad = np.zeros((ny + 2, nx), dtype=bool)
+    pad[1:-1, :] = domain
+    wy = pad[1:, :] ^ pad[:-1, :]
+    return wx, wy
+
+
+@dataclass
+class Problem:
+    """A discrete boundary-value problem on a grid.
+
+    ``domain (ny, nx)`` cells carrying a value; ``fixed (ny, nx)`` the subset held at
+    ``values`` (start/goal disks); ``cx, cy`` interior-face conductances (0 off the domain);
+    ``wall_value`` the ghost value behind wall faces with conductance ``wall_c`` (0 = Neumann).
+    """
+
+    grid: Grid
+    domain: np.ndarray
+    fixed: np.ndarray
+    values: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    wall_c: float = 0.0
+    wall_value: float = WALL_VALUE
+
+    @property
+    def unknown(self) -> np.ndarray:
+        return self.domain & ~self.fixed
+
+    def index(self) -> np.ndarray:
+        """``(ny, nx)`` int: unknown number of each cell, -1 elsewhere (row-major order)."""
+        idx = np.full(self.domain.shape, -1, dtype=np.int64)
+        u = self.unknown
+        idx[u] = np.arange(int(u.sum()))
+        return idx
+
+    def wall_conductance(self) -> tuple[np.ndarray, np.ndarray]:
+        """Conductance of wall faces ``(ny, nx+1), (ny+1, nx)`` (``wall_c`` on every wall face)."""
+        wx, wy = wall_faces(self.domain)
+        return wx * self.wall_c, wy * self.wall_c
+
+    def system(self) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+        """``(A (n, n) csr, b (n,), idx (ny, nx))`` with ``A v = b`` for the unknowns."""
+        idx = self.index()
+        n = int((idx >= 0).sum())
+        cx, cy = self.cx, self.cy
+        wcx, wcy = self.wall_conductance()
+        ny, nx = self.domain.shape
+        diag = np.zeros((ny, nx))
+        diag += cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :]
+        diag += wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :]
+        rhs = np.zeros((ny, nx))
+        rhs += (wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :]) * self.wall_value
+        fixval = np.where(self.fixed, self.values, 0.0)
+        # contributions of fixed neighbours to the right-hand side
+        rhs[:, :-1] += cx[:, 1:-1] * fixval[:, 1:]
+        rhs[:, 1:] += cx[:, 1:-1] * fixval[:, :-1]
+        rhs[:-1, :] += cy[1:-1, :] * fixval[1:, :]
+        rhs[1:, :] += cy[1:-1, :] * fixval[:-1, :]
+        rows, cols, vals = [], [], []
+        # x faces between (iy, ix-1) and (iy, ix)
+        a, b_ = idx[:, :-1], idx[:, 1:]
+        c = cx[:, 1:-1]
+        m = (a >= 0) & (b_ >= 0) & (c != 0)
+        rows += [a[m], b_[m]]
+        cols += [b_[m], a[m]]
+        vals += [-c[m], -c[m]]
+        a, b_ = idx[:-1, :], idx[1:, :]
+        c = cy[1:-1, :]
+        m = (a >= 0) & (b_ >= 0) & (c != 0)
+        rows += [a[m], b_[m]]
+        cols += [b_[m], a[m]]
+        vals += [-c[m], -c[m]]
+        u = idx >= 0
+        rows.append(idx[u])
+        cols.append(idx[u])
+        vals.append(diag[u])
+        A = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+        )
+        A.sum_duplicates()
+        return A, rhs[u], idx
+
+    def assemble(self, v: np.ndarray) -> np.ndarray:
+        """Full ``(ny, nx)`` potential from the unknown vector ``v (n,)``; NaN off the domain."""
+        out = np.full(self.domain.shape, np.nan)
+        out[self.fixed & self.domain] = self.values[self.fixed & self.domain]
+        out[self.unknown] = v
+        return out
+
+
+def terminal_sets(
+    grid: Grid, blocked: np.ndarray, start, goal, terminal_radius: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal disks ``(ny, nx)`` bool (free cells only), radius default ``0.5 h``."""
+    r = 0.5 * grid.resolution if terminal_radius is None else float(terminal_radius)
+    s = disk_cells(grid, tuple(start), r) & ~blocked
+    g = disk_cells(grid, tuple(goal), r) & ~blocked
+    s &= ~g  # a cell in both disks belongs to the goal
+    return s, g
+
+
+def build_problem(
+    blocked: np.ndarray,
+    grid: Grid,
+    start,
+    goal,
+    *,
+    bc: str = "neumann",
+    terminal_radius: float | None = None,
+    conductance: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[Problem, np.ndarray, np.ndarray]:
+    """The HPF problem of a layout: ``(Problem, start_cells, goal_cells)``.
+
+    Neumann (eq. 1): V = 1 on the start disk, V = 0 on the goal disk, walls insulating.
+    Dirichlet: V = 0 on the goal disk, blocked cells and the outside at V = 1 (the start is
+    not held).  ``conductance`` optionally overrides the unit face conductances (NAHPF).
+    """
+    from ..errors import UserError
+
+    if bc not in ("neumann", "dirichlet"):
+        raise UserError(f"bc must be 'neumann' or 'dirichlet', not {bc!r}")
+    blocked = np.asarray(blocked, dtype=bool)
+    if blocked.shape != grid.shape:
+        raise UserError(f"blocked mask shape {blocked.shape} does not match the grid {grid.shape}")
+    s, g = terminal_sets(grid, blocked, start, goal, terminal_radius)
+    if not g.any():
+        raise UserError(f"goal {list(goal)} falls in a blocked grid cell")
+    domain = reachable(~blocked, g)
+    if bc == "neumann":
+        if not (s & domain).any():
+            raise UserError(f"start {list(start)} is blocked or unreachable from the goal")
+        s &= domain
+    fixed = g.copy()
+    values = np.zeros(grid.shape)
+    if bc == "neumann":
+        fixed |= s
+        values[s] = 1.0
+    fx, fy = interior_faces(domain)
+    if conductance is None:
+        cx, cy = fx.astype(float), fy.astype(float)
+    else:
+        cx, cy = conductance[0] * fx, conductance[1] * fy
+    prob = Problem(
+        grid=grid, domain=domain, fixed=fixed, values=values, cx=cx, cy=cy,
+        wall_c=1.0 if bc == "dirichlet" else 0.0,
+    )
+    return prob, s, g

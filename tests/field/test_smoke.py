@@ -1,0 +1,19 @@
+import numpy as np
+
+from hpfviz.field import solve_field
+from hpfviz.scenario import load_scenario
+
+
+def test_paper_room_solves_and_traces_to_goal():
+    sc = load_scenario("paper-room")
+    f = solve_field(sc, method="direct")
+    assert f.potential.shape == (200, 200) and f.descent.shape == (200, 200, 2)
+    assert np.isnan(f.potential[~f.free]).all() and np.isfinite(f.potential[f.free]).all()
+    path = f.trace()
+    assert np.linalg.norm(path[-1] - np.array(sc.goal)) <= f.goal_radius()
+    length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+    assert 19.5 < length < 20.7  # NOTES §6: kinematic path 20.0 m
+    js = f.to_json()
+    for k in ("grid", "free_cells", "unreachable_cells", "solver", "iterations", "residual", "solve_s",
+              "flat_cells", "min_grad", "bc"):
+        assert k in js

@@ -48,10 +48,11 @@ def preset_summaries() -> dict[str, str]:
     return out
 
 
-def parse_scenario(text: str, source: str = "scenario") -> Scenario:
-    """Validate scenario JSON text; raises :class:`UserError` naming the bad field."""
+def parse_scenario(text: str, source: str = "scenario", base_dir: str | Path | None = None) -> Scenario:
+    """Validate scenario JSON text; raises :class:`UserError` naming the bad field.  A relative
+    ``map.path`` resolves against ``base_dir`` (the scenario file's directory) when given."""
     try:
-        return Scenario.model_validate_json(text)
+        return Scenario.model_validate_json(text, context={"base_dir": str(base_dir)} if base_dir else None)
     except ValidationError as exc:
         raise UserError(f"{source}: {format_validation_error(exc)}") from None
 
@@ -69,5 +70,5 @@ def load_scenario(path_or_preset: str | Path) -> Scenario:
             text = p.read_text()
         except (OSError, UnicodeDecodeError) as exc:
             raise UserError(f"cannot read scenario file {p}: {exc}") from None
-        return parse_scenario(text, str(p))
+        return parse_scenario(text, str(p), base_dir=p.resolve().parent)
     raise UserError(f"no scenario file or preset named {s!r}; presets: {', '.join(preset_names())}")

@@ -26,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .. import limits
 from ..field import geometry as geo
 from ..field.grid import Grid, disk_cells, rasterize
+from .maps import MapRef  # real maps (ROS, MovingAI, images): issue 4
 
 Point = tuple[float, float]
 
@@ -174,6 +175,33 @@ class Scenario(_Model):
     goal: Point
     field: FieldSpec = Field(default_factory=FieldSpec)
     robot: Robot = Field(default_factory=PointRobot)
+    map: MapRef | None = Field(
+        default=None,
+        description="An occupancy map laid over the world (lower-left corner at 0, 0), OR-ed with the "
+        "obstacles; `world` may then be omitted and is derived from the map's extent.",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _world_from_map(cls, data, info):
+        from .maps import map_ref_from_data
+
+        return map_ref_from_data(data, info.context)
+
+    @model_validator(mode="after")
+    def _check_map_extent(self) -> "Scenario":
+        if self.map is not None:
+            from .maps import check_world_matches
+
+            check_world_matches(self.map, self.world)
+        return self
+
+    @classmethod
+    def from_map(cls, path, start, goal, **kwargs) -> "Scenario":
+        """A scenario over a map file; see :func:`hpfviz.scenario.maps.scenario_from_map`."""
+        from .maps import scenario_from_map
+
+        return scenario_from_map(path, start, goal, **kwargs)
 
     # -- derived geometry (cheap, not cached: scenarios are small) -------------------
     def shapes(self) -> list[geo.Shape]:
@@ -183,8 +211,14 @@ class Scenario(_Model):
         return self.world.grid()
 
     def occupancy(self) -> np.ndarray:
-        """Blocked cells ``(ny, nx)`` bool by the rule in :mod:`hpfviz.field.grid`."""
-        return rasterize(self.shapes(), self.grid(), inflate=self.field.inflate)
+        """Blocked cells ``(ny, nx)`` bool by the rule in :mod:`hpfviz.field.grid`, OR the map's."""
+        blocked = rasterize(self.shapes(), self.grid(), inflate=self.field.inflate)
+        if self.map is not None:
+            from .maps import blocked_on_grid
+
+            g = self.grid()
+            blocked |= blocked_on_grid(self.map, g.nx, g.ny, g.resolution, inflate=self.field.inflate)
+        return blocked
 
     def terminal_radius(self) -> float:
         r = self.field.terminal_radius

@@ -21,7 +21,8 @@ from .base import (
 # Built-in controllers; a module not written yet (or owned by another engineer and still
 # missing) is skipped so the package stays importable.
 _BUILTIN = ["kinematic", "linear_damping", "nadf", "sliding_mode", "apf",
-            "dd_kinematic", "dd_linear", "dd_direction", "dd_joint", "dd_torque"]
+            "dd_kinematic", "dd_linear", "dd_direction", "dd_joint", "dd_torque",
+            "dd_undamped"]  # dd_undamped: Fig. 15 contrast (engineer B)
 for _mod in _BUILTIN:
     try:
         importlib.import_module(f"{__name__}.{_mod}")

@@ -26,4 +26,10 @@ MODELS: dict = {
     "point-dynamic": PointDynamic(),
 }
 
-__all__ = ["MODELS", "PointDynamic", "PointKinematic", "PointMassParams"]
+# differential drive (engineer B): eq. 8-9 kinematic, eq. 11-12 dynamic
+from .diff_drive import DDDynamic, DDKinematic, DiffDriveParams  # noqa: E402
+
+MODELS["dd-kinematic"] = DDKinematic()
+MODELS["dd-dynamic"] = DDDynamic()
+
+__all__ = ["MODELS", "PointDynamic", "PointKinematic", "PointMassParams", "DDDynamic", "DDKinematic", "DiffDriveParams"]

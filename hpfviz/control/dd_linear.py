@@ -1,0 +1,73 @@
+"""Dynamic HPF planner with linear damping in the robot's natural coordinates (paper eq. 13-14).
+
+    (T_R, T_L) = B^-1 [ Kp (|u_g|, -e) - Kd (rho_dot, theta_dot) ]               (eq. 13)
+
+with e = wrap(theta - arg(u_g)) (NOTES section 4: the paper's +e is unstable, the sign is fixed
+here and in eq. 15-16) and B of eq. 12 inverted exactly, so the closed loop is
+``dv/dt = Kp |u_g| - Kd v``, ``dw/dt = -Kp e - Kd w`` whatever r, W, M and the inertia model.
+
+rho_dot: eq. 14 defines it as sqrt(xdot² + ydot²) = |v|.  We use the *signed* forward speed v
+(equal to eq. 14 whenever v >= 0, which (13) and (15) keep from rest); with |v| the speed
+damping would push a reversing robot (eq. 16 commands reverse) further backwards.
+
+Units: with the raw scaling u_g is an acceleration [m/s²], Kp is dimensionless in the speed row
+and [1/s²] in the heading row (the paper's single gain), Kd [1/s].
+
+This module also holds :class:`DDTorqueController`, the shared base of the torque laws
+(13), (15), (16) and the undamped contrast of Fig. 15: each subclass supplies the desired
+natural-coordinate accelerations (dv/dt, dw/dt) and the base maps them through B^-1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from ..robots.diff_drive import DiffDriveParams, heading_error
+from .base import Controller, ControllerParams, register
+
+
+class DDLinearParams(ControllerParams):
+    Kp: float = Field(0.5, gt=0, le=1e4, description="Guidance gain Kp (speed row [-], heading row [1/s^2]).")
+    Kd: float = Field(1.0, gt=0, le=1e4, description="Rate-feedback (damping) gain Kd [1/s].")
+
+
+class DDTorqueController(Controller):
+    """Base of the differential-drive torque laws: torques = B^-1 accel(state, u_g)."""
+
+    robot = "diff-drive"
+    model = "dd-dynamic"
+
+    def __init__(self, params=None):
+        super().__init__(params)
+        self.robot_params = DiffDriveParams()
+
+    def bind(self, context) -> None:
+        """Take M, r, W and the inertia model from the scenario's robot block (B of eq. 12)."""
+        sc = context.get("scenario") if context else None
+        if sc is not None and getattr(sc, "robot", None) is not None:
+            self.robot_params = DiffDriveParams.from_robot(sc.robot)
+
+    def accel(self, state: np.ndarray, ug: np.ndarray) -> np.ndarray:
+        """Desired (dv/dt [m/s²], dw/dt [rad/s²]) (N, 2)."""
+        raise NotImplementedError
+
+    def __call__(self, t: float, state: np.ndarray, ug: np.ndarray) -> np.ndarray:
+        """Wheel torques (T_R, T_L) (N, 2) [N m] = B^-1 accel."""
+        return self.accel(state, ug) @ self.robot_params.B_inv().T
+
+    @staticmethod
+    def parts(state: np.ndarray, ug: np.ndarray):
+        """(|u_g| (N,), heading error e (N,) [rad], v (N,) [m/s], w (N,) [rad/s])."""
+        return np.hypot(ug[:, 0], ug[:, 1]), heading_error(state[:, 2], ug), state[:, 3], state[:, 4]
+
+
+@register
+class DDLinear(DDTorqueController):
+    name = "dd-linear"
+    equation = "eq. 13"
+    Params = DDLinearParams
+
+    def accel(self, state, ug):
+        g, e, v, w = self.parts(state, ug)
+        return np.column_stack([self.p.Kp * g - self.p.Kd * v, -self.p.Kp * e - self.p.Kd * w])

@@ -1,0 +1,159 @@
+"""Analytic guidance fields without a grid: the paper's "move right and stay at the centre of
+the road" field (Fig. 13) and its time-varying centre line for the tracking test (Fig. 20).
+
+Road field (NOTES section 4)::
+
+    -grad V(x, y, t) = U [1, -k (y - y_ref(t))]        [1/m]
+
+U [1/m] sets the strength, k [1/m] the lateral stiffness; ``y_ref(t)`` [m] is the centre line:
+constant, a step, a unit square pulse, a periodic square wave or a sine (:class:`Reference`).
+The matching potential V = U (-x + k/2 (y - y_ref)^2) is *not* harmonic (its Laplacian is U k);
+the paper uses the field only as a guidance template for the differential-drive tests, and so
+do we.  Nothing here needs a grid: the simulator only calls :meth:`RoadField.guidance`.
+``goal`` is None, so no "reached" event is ever declared on the road (runs end at their horizon).
+
+Pure numpy.  Scenario objects are duck-typed (:func:`field_for` reads ``scenario.field.analytic``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+REFERENCE_KINDS = ("constant", "step", "pulse", "square", "sine")
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Centre line y_ref(t) [m] of the road.
+
+    - ``constant``: y0
+    - ``step``:     y0 + amplitude for t >= t0
+    - ``pulse``:    y0 + amplitude for t0 <= t < t0 + width   (the "unit square pulse" of Fig. 20)
+    - ``square``:   y0 + amplitude during the first half of every period after t0 (a square wave)
+    - ``sine``:     y0 + amplitude sin(2 pi (t - t0) / period) for t >= t0, y0 before
+    """
+
+    kind: str = "constant"
+    y0: float = 0.0
+    amplitude: float = 1.0
+    t0: float = 0.0
+    width: float = 10.0
+    period: float = 20.0
+
+    def __post_init__(self):
+        if self.kind not in REFERENCE_KINDS:
+            raise ValueError(f"y_ref kind {self.kind!r}; accepted: {', '.join(REFERENCE_KINDS)}")
+        if self.period <= 0 or self.width < 0:
+            raise ValueError("y_ref period must be > 0 and width >= 0")
+
+    def __call__(self, t) -> np.ndarray:
+        """y_ref(t) [m], vectorised over t [s]."""
+        t = np.asarray(t, dtype=float)
+        tau = t - self.t0
+        if self.kind == "constant":
+            off = np.zeros_like(t)
+        elif self.kind == "step":
+            off = np.where(tau >= 0, 1.0, 0.0)
+        elif self.kind == "pulse":
+            off = np.where((tau >= 0) & (tau < self.width), 1.0, 0.0)
+        elif self.kind == "square":
+            off = np.where((tau >= 0) & (np.mod(tau, self.period) < 0.5 * self.period), 1.0, 0.0)
+        else:  # sine
+            off = np.where(tau >= 0, np.sin(2 * math.pi * tau / self.period), 0.0)
+        return self.y0 + self.amplitude * off
+
+    @property
+    def is_static(self) -> bool:
+        return self.kind == "constant" or self.amplitude == 0.0
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def _as_reference(y_ref) -> Reference | Callable:
+    if y_ref is None:
+        return Reference()
+    if isinstance(y_ref, Reference):
+        return y_ref
+    if isinstance(y_ref, (int, float)):
+        return Reference("constant", y0=float(y_ref))
+    if isinstance(y_ref, dict):
+        return Reference(**y_ref)
+    if hasattr(y_ref, "kind"):  # a duck-typed spec object (e.g. the scenario's pydantic model)
+        keys = ("kind", "y0", "amplitude", "t0", "width", "period")
+        return Reference(**{k: getattr(y_ref, k) for k in keys if hasattr(y_ref, k)})
+    if callable(y_ref):
+        return y_ref
+    raise ValueError(f"y_ref must be a number, a Reference, a dict or a callable, not {type(y_ref).__name__}")
+
+
+@dataclass
+class RoadField:
+    """The road guidance field −∇V = U [1, −k (y − y_ref(t))] [1/m] (paper Fig. 13, 20).
+
+    ``y_ref``: a :class:`Reference`, a dict of its fields, a number (constant centre line) or any
+    callable ``t -> y [m]``.  Same ``guidance`` signature as the grid :class:`hpfviz.field.Field`.
+    """
+
+    U: float = 1.0
+    k: float = 1.0
+    y_ref: Reference | Callable | dict | float | None = None
+    kind: str = field(default="road", init=False)
+    goal: None = field(default=None, init=False)
+    """No goal: the road is a behaviour (move right, stay centred), never "reached"."""
+    grid: None = field(default=None, init=False)
+
+    def __post_init__(self):
+        if not (self.U > 0 and self.k >= 0):
+            raise ValueError("road field needs U > 0 and k >= 0")
+        self.y_ref = _as_reference(self.y_ref)
+
+    def centre(self, t: float | None) -> float:
+        """y_ref(t) [m] (t None reads as 0)."""
+        return float(self.y_ref(0.0 if t is None else t))
+
+    def guidance(self, points: np.ndarray, t: float | None = None, unit: bool = False) -> np.ndarray:
+        """−∇V (N, 2) [1/m] at ``points`` (N, 2) [m] and time t [s]; ``unit`` normalises each row."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        g = np.empty_like(p)
+        g[:, 0] = self.U
+        g[:, 1] = -self.U * self.k * (p[:, 1] - self.centre(t))
+        if unit:
+            g /= np.hypot(g[:, 0], g[:, 1])[:, None]  # |g| >= U > 0 everywhere
+        return g
+
+    def potential_at(self, points: np.ndarray, t: float | None = None) -> np.ndarray:
+        """V (N,) [-] = U (−x + k/2 (y − y_ref)²), one potential of the field (defined up to a constant)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        return self.U * (-p[:, 0] + 0.5 * self.k * (p[:, 1] - self.centre(t)) ** 2)
+
+    def trace(self, start, length: float = 20.0, n: int = 401, t: float | None = None) -> np.ndarray:
+        """Holonomic kinematic path (M, 2) [m] from ``start`` for the centre line frozen at time t:
+        the streamline of the field, exact: y − y_ref = (y_s − y_ref) exp(−k (x − x_s)),
+        sampled at ``n`` points over ``length`` [m] of x travel."""
+        xs, ys = float(start[0]), float(start[1])
+        yc = self.centre(t)
+        x = xs + np.linspace(0.0, length, n)
+        y = yc + (ys - yc) * np.exp(-self.k * (x - xs))
+        return np.column_stack([x, y])
+
+    def to_json(self) -> dict:
+        ref = self.y_ref.to_json() if isinstance(self.y_ref, Reference) else {"kind": "callable"}
+        return {"kind": "road", "U": self.U, "k": self.k, "y_ref": ref,
+                "equation": "-grad V = U [1, -k (y - y_ref(t))] (NOTES 4, Fig. 13/20)"}
+
+
+def field_for(scenario) -> RoadField | None:
+    """The analytic field a scenario asks for (``scenario.field.analytic``), or None when the
+    scenario uses a grid HPF.  The simulator calls this before solving a grid field."""
+    spec = getattr(getattr(scenario, "field", None), "analytic", None)
+    if spec is None:
+        return None
+    kind = getattr(spec, "kind", "road")
+    if kind != "road":
+        raise ValueError(f"unknown analytic field kind {kind!r}; accepted: road")
+    return RoadField(U=float(spec.U), k=float(spec.k), y_ref=_as_reference(getattr(spec, "y_ref", None)))

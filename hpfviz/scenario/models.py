@@ -124,6 +124,28 @@ class DirectionalRegion(_Model):
     strength: float = Field(default=20.0, gt=1.0, le=1e4, description="Anisotropy ratio (>1).")
 
 
+class RoadReference(_Model):
+    """Centre line y_ref(t) [m] of the analytic road field (paper Fig. 13, 20); see
+    :class:`hpfviz.field.analytic.Reference` for the shapes."""
+
+    kind: Literal["constant", "step", "pulse", "square", "sine"] = "constant"
+    y0: float = Field(default=0.0, description="Base centre line [m].")
+    amplitude: float = Field(default=1.0, ge=-1e3, le=1e3, description="Step / pulse / sine amplitude [m].")
+    t0: float = Field(default=0.0, ge=0, description="Start time of the step / pulse / wave [s].")
+    width: float = Field(default=10.0, ge=0, description="Pulse duration [s].")
+    period: float = Field(default=20.0, gt=0, description="Square-wave / sine period [s].")
+
+
+class RoadSpec(_Model):
+    """Analytic "move right and stay at the centre line" field, -grad V = U [1, -k (y - y_ref(t))]
+    (NOTES section 4).  No grid is solved; the road has no goal (runs end at their horizon)."""
+
+    kind: Literal["road"] = "road"
+    U: float = Field(default=1.0, gt=0, le=1e3, description="Field strength U [1/m].")
+    k: float = Field(default=1.0, ge=0, le=1e3, description="Lateral stiffness k [1/m].")
+    y_ref: RoadReference = Field(default_factory=RoadReference)
+
+
 class FieldSpec(_Model):
     """How the harmonic potential is built.
 
@@ -140,6 +162,9 @@ class FieldSpec(_Model):
     )
     inflate: float = Field(default=0.0, ge=0, description="Grow every obstacle by this margin [m] (robot radius).")
     regions: list[DirectionalRegion] = Field(default_factory=list, max_length=100)
+    analytic: RoadSpec | None = Field(
+        default=None, description="Use an analytic guidance field instead of solving the grid (the road, Fig. 13/20)."
+    )
 
 
 # --------------------------------------------------------------------------- robot
@@ -158,6 +183,9 @@ class DiffDriveRobot(_Model):
     wheel_radius: float = Field(default=0.08, gt=0, le=10, description="Wheel radius r [m].")
     width: float = Field(default=0.4, gt=0, le=100, description="Axle width W [m].")
     theta0: float = Field(default=math.pi / 2, ge=-10 * math.pi, le=10 * math.pi, description="Initial heading [rad].")
+    inertia: Literal["paper", "physical"] = Field(
+        default="paper", description="Turning row of eq. 12: 'paper' = B as printed, 'physical' = I = M W^2/12."
+    )
 
 
 Robot = Annotated[Union[PointRobot, DiffDriveRobot], Field(discriminator="kind")]

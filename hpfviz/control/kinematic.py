@@ -1,0 +1,24 @@
+"""Kinematic gradient flow (paper eq. 2): the robot's velocity is the guidance, ẋ = −∇V.
+
+With the scaling of :func:`hpfviz.control.base.scaled_guidance`: ẋ = u_g [m/s].  This is the
+holonomic reference path every dynamic controller is compared with (``field.trace``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Controller, ControllerParams, register
+
+
+@register
+class Kinematic(Controller):
+    name = "kinematic"
+    robot = "point"
+    model = "point-kinematic"
+    equation = "eq. 2"
+    Params = ControllerParams
+
+    def __call__(self, t: float, state: np.ndarray, ug: np.ndarray) -> np.ndarray:
+        """Velocity (N, 2) [m/s] = u_g."""
+        return np.array(ug, dtype=float, copy=True)

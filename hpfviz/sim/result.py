@@ -1,0 +1,78 @@
+"""The result object of one simulated run (named fields, JSON-ready)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if np.isfinite(v) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+@dataclass
+class SimResult:
+    """One run of one controller on one scenario.
+
+    ``t`` (T,) [s]; ``states`` (T, n) with columns ``state_names``; ``controls`` (T, m) with
+    columns ``control_names`` (the control applied at the start of each step; the last row
+    repeats the control at the final state); ``status`` is ``"reached"``, ``"collided"`` or
+    ``"timeout"``; ``events`` is a list of ``{"kind", "t", ...}``; ``metrics`` the scalars of
+    :mod:`hpfviz.sim.metrics`; ``energy`` (T,) the energy series E [J] (None when undefined).
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    status: str
+    events: list[dict[str, Any]]
+    metrics: dict[str, Any]
+    controller: str
+    params: dict[str, Any]
+    state_names: tuple[str, ...]
+    control_names: tuple[str, ...]
+    model: str = ""
+    dt: float | None = None
+    method: str = "rk4"
+    energy: np.ndarray | None = None
+    clearance: np.ndarray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(T, 2) [m]."""
+        return self.states[:, 0:2]
+
+    def to_json(self, series: bool = True) -> dict[str, Any]:
+        """A JSON-ready dict; ``series=False`` drops the time series (summary only)."""
+        out = {
+            "controller": self.controller,
+            "params": self.params,
+            "model": self.model,
+            "status": self.status,
+            "events": self.events,
+            "metrics": self.metrics,
+            "state_names": list(self.state_names),
+            "control_names": list(self.control_names),
+            "dt": self.dt,
+            "method": self.method,
+        }
+        if series:
+            out.update(t=self.t, states=self.states, controls=self.controls, energy=self.energy,
+                       clearance=self.clearance)
+        return _jsonable(out)

@@ -1,0 +1,460 @@
+"""The viser scene (hpfviz.server.scene.LabScene) and its pure helpers.
+
+Each test reads back what the scene sent through viser's handles (node names, array shapes,
+colours, markdown) rather than trusting the scene's own bookkeeping.  Grids are small; the
+ticker is off (flush_hz=0) except in the threading test, so every test is deterministic."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+import viser
+
+from hpfviz.scenario import load_scenario
+from hpfviz.server import colormaps as cm
+from hpfviz.server import meshing
+from hpfviz.server.scene import LabScene, bilinear, fill_nan_nearest, quiver
+
+
+# ----------------------------------------------------------------------------- fixtures
+def small(name: str, resolution: float):
+    sc = load_scenario(name)
+    return sc.model_copy(update={"world": sc.world.model_copy(update={"resolution": resolution})})
+
+
+@pytest.fixture(scope="module")
+def room():
+    """paper-room at 0.2 m cells (50 x 50) and its solved field."""
+    from hpfviz.field import solve_field
+
+    sc = small("paper-room", 0.2)
+    return sc, solve_field(sc)
+
+
+@pytest.fixture(scope="module")
+def empty():
+    from hpfviz.field import solve_field
+
+    sc = small("empty", 0.25)
+    return sc, solve_field(sc)
+
+
+@pytest.fixture
+def server():
+    s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def lab(server):
+    sc = LabScene(server, max_arrows=120, flush_hz=0, chunk_segments=50, plot_points=100)
+    yield sc
+    sc.close()
+
+
+def nodes(server) -> dict:
+    return server.scene._handle_from_node_name
+
+
+def straight_run(t: np.ndarray, start, goal):
+    """A point mass moving from start to goal at constant velocity: states (T, 4), controls (T, 2)."""
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    v = (goal - start) / t[-1]
+    pos = start + t[:, None] * v
+    states = np.column_stack([pos, np.tile(v, (len(t), 1))])
+    return states, np.column_stack([np.sin(t), np.cos(t)])
+
+
+# ------------------------------------------------------------------------ pure helpers
+def test_ear_clip_area_and_count_on_random_star_polygons():
+    rng = np.random.default_rng(7)
+    for _ in range(25):
+        k = int(rng.integers(3, 30))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        r = 0.3 + rng.random(k)
+        poly = np.column_stack([r * np.cos(ang), r * np.sin(ang)])
+        if rng.random() < 0.5:
+            poly = poly[::-1]
+        tris = meshing.ear_clip(poly)
+        areas = np.array([meshing.polygon_area(poly[t]) for t in tris])
+        assert len(tris) == k - 2
+        assert np.all(areas > 0), "every triangle counter-clockwise, none degenerate"
+        assert areas.sum() == pytest.approx(abs(meshing.polygon_area(poly)), rel=1e-9)
+
+
+def test_ear_clip_concave_u_shape_stays_inside():
+    u = np.array([[0, 0], [4, 0], [4, 4], [3, 4], [3, 1], [1, 1], [1, 4], [0, 4]], float)
+    tris = meshing.ear_clip(u)
+    cent = u[tris].mean(axis=1)
+    # no triangle may cover the notch (1, 3) x (1, 4)
+    assert not np.any((cent[:, 0] > 1) & (cent[:, 0] < 3) & (cent[:, 1] > 1))
+    assert sum(meshing.polygon_area(u[t]) for t in tris) == pytest.approx(10.0)
+
+
+def test_extrude_is_a_closed_surface():
+    poly = np.array([[0, 0], [2, 0], [2, 2], [1, 0.5], [0, 2]], float)
+    v, f = meshing.extrude(poly, 0.5)
+    edges = {}
+    for tri in f:
+        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            edges[(a, b)] = edges.get((a, b), 0) + 1
+    # closed and consistently oriented: every directed edge appears once, its reverse once
+    assert all(c == 1 for c in edges.values())
+    assert all((b, a) in edges for a, b in edges)
+    assert len(v) - len(edges) // 2 + len(f) == 2  # Euler characteristic of a sphere
+
+
+def test_height_surface_downsamples_and_drops_holes():
+    z = np.arange(300 * 200, dtype=float).reshape(200, 300)
+    z[50:60, 50:60] = np.nan
+    v, f, stride = meshing.height_surface(z, 0.1, max_vertices_per_side=64)
+    assert stride == 5 and v.shape == (40 * 60, 3)
+    assert np.all(np.isfinite(v)) and f.max() < len(v)
+    assert len(f) < 2 * 39 * 59  # quads touching the hole were dropped
+
+
+def test_viridis_and_normalisation():
+    assert np.array_equal(cm.viridis(0.0), [68, 1, 84]) and np.array_equal(cm.viridis(1.0), [253, 231, 37])
+    v = np.array([[0.0, np.nan], [1e-12, 1.0]])
+    lin = cm.normalise(v)
+    eq = cm.normalise(v, "equalised")
+    assert np.isnan(lin[0, 1]) and lin[1, 1] == 1.0 and lin[1, 0] < 1e-9
+    assert eq[1, 0] == pytest.approx(0.5)  # ranks: an exponentially flat field becomes readable
+    rgb = cm.heatmap_rgb(v)
+    assert rgb.shape == (2, 2, 3) and np.array_equal(rgb[0, 1], cm.NAN_GREY)
+
+
+def test_parse_and_distinct_colors():
+    assert np.array_equal(cm.parse_color("#ff8000"), [255, 128, 0])
+    assert np.array_equal(cm.parse_color([1.0, 0.5, 0.0]), [255, 128, 0])
+    cols = cm.distinct_colors([None, "#1f77b4", None, "#1f77b5", "nonsense"])
+    assert np.array_equal(cols[1], [31, 119, 180]), "explicit colours are honoured"
+    d = [np.linalg.norm(a.astype(float) - b) for i, a in enumerate(cols) for b in cols[i + 1 :]]
+    assert min(d) >= 40
+
+
+def test_bilinear_is_exact_on_linear_functions_and_fill_nan():
+    h = 0.5
+    xs, ys = (np.arange(8) + 0.5) * h, (np.arange(6) + 0.5) * h
+    X, Y = np.meshgrid(xs, ys)
+    g = 2 * X - 3 * Y + 1
+    p = np.random.default_rng(1).uniform([xs[0], ys[0]], [xs[-1], ys[-1]], (50, 2))
+    assert np.allclose(bilinear(g, p, h), 2 * p[:, 0] - 3 * p[:, 1] + 1)
+    g2 = g.copy()
+    g2[2:4, 3:5] = np.nan
+    f = fill_nan_nearest(g2)
+    assert np.all(np.isfinite(f)) and np.array_equal(f[~np.isnan(g2)], g[~np.isnan(g2)])
+
+
+def test_quiver_cap_spacing_and_direction():
+    ny, nx, h = 60, 80, 0.1
+    ang = np.random.default_rng(3).uniform(-np.pi, np.pi, (ny, nx))
+    d = np.stack([np.cos(ang), np.sin(ang)], -1) * 1e-6  # magnitude must not matter
+    free = np.ones((ny, nx), bool)
+    free[:, :10] = False
+    for cap in (5, 50, 400):
+        for spacing in (1, 3, 10):
+            a, b, stride = quiver(d, free, h, spacing, cap)
+            assert len(a) <= cap and stride >= spacing
+            assert np.allclose(np.hypot(*(b - a).T), 0.8 * stride * h)
+            c = (a + b) / 2
+            ix, iy = (c[:, 0] / h).astype(int), (c[:, 1] / h).astype(int)
+            assert free[iy, ix].all()
+            u = (b - a) / np.hypot(*(b - a).T)[:, None]
+            assert np.allclose(u, np.stack([np.cos(ang[iy, ix]), np.sin(ang[iy, ix])], -1))
+
+
+# ---------------------------------------------------------------------------- the scene
+def test_layout_and_field_nodes(server, lab, room):
+    sc, field = room
+    lab.set_layout(sc)
+    lab.set_field(field, sc)
+    n = nodes(server)
+    for name in ("/layout/outline", "/layout/obstacles", "/layout/obstacle_edges", "/layout/start",
+                 "/layout/goal", "/field/heatmap", "/field/arrows", "/field/surface"):
+        assert name in n, name
+    assert np.allclose(n["/layout/start"].position[:2], sc.start)
+    assert np.allclose(n["/layout/goal"].position[:2], sc.goal)
+    # obstacles: the mesh spans exactly the union of the obstacle bounding boxes
+    v = n["/layout/obstacles"].vertices
+    boxes = np.array([s.bounds for s in sc.shapes()])
+    assert v[:, 0].min() == pytest.approx(boxes[:, 0].min()) and v[:, 1].max() == pytest.approx(boxes[:, 3].max())
+    # camera: top-down, from high above the centre, narrow field of view
+    cam = server.initial_camera
+    assert cam.position[2] > 20 and np.allclose(cam.look_at[:2], [5, 5]) and cam.fov < math.radians(30)
+    assert abs(cam.position[0] - 5) < 1e-6 and abs(cam.position[1] - 5) < 0.1
+
+
+def test_heatmap_orientation_and_blocked_grey(server, lab, room):
+    sc, field = room
+    lab.set_field(field, sc)
+    img = nodes(server)["/field/heatmap"].image
+    ny, nx = field.potential.shape
+    assert img.shape == (ny, nx, 3)
+    assert np.all(img[field.blocked] == cm.NAN_GREY)
+    # row 0 is y = 0: the cell holding the goal has the lowest-V colour, the start's the highest
+    (gy, gx), (sy, sx) = field.grid.cell_of(np.array([sc.goal, sc.start]))
+    assert np.array_equal(img[gy, gx], cm.viridis(0.0)) or np.abs(img[gy, gx].astype(int) - cm.viridis(0.0)).max() < 25
+    assert np.abs(img[sy, sx].astype(int) - cm.viridis(1.0)).max() < 25
+    h = nodes(server)["/field/heatmap"]
+    assert h.render_width == pytest.approx(nx * field.grid.resolution)
+    assert np.allclose(h.position[:2], [nx * field.grid.resolution / 2, ny * field.grid.resolution / 2])
+
+
+def test_arrows_capped_follow_slider_and_descent(server, lab, room):
+    sc, field = room
+    lab.set_field(field, sc)
+    arrows = nodes(server)["/field/arrows"]
+    assert 0 < arrows.points.shape[0] <= 120 and arrows.points.shape[1:] == (2, 3)
+    assert arrows.colors.shape == (arrows.points.shape[0], 3)
+    before = arrows.points.shape[0]
+    lab.spacing_slider.value = 10  # coarser arrows, via the GUI slider
+    arrows = nodes(server)["/field/arrows"]
+    assert arrows.points.shape[0] < before and lab.arrow_stride >= 10
+    # each arrow points along the field's own guidance at its midpoint
+    p = arrows.points
+    mid = p.mean(axis=1)[:, :2]
+    g = field.guidance(mid, unit=True)
+    d = p[:, 1, :2] - p[:, 0, :2]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    assert np.median(np.sum(d * g, axis=1)) > 0.95
+
+
+def test_runs_trajectories_markers_colours(server, lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([
+        {"id": "r1", "controller": "nadf", "color": "#d62728", "robot": "point"},
+        {"id": "r2", "controller": "linear", "color": None, "robot": "point"},
+        {"id": "r3", "controller": "dd-joint", "color": None, "robot": "diff-drive"},
+    ])
+    n = nodes(server)
+    for slot in range(3):
+        assert f"/runs/{slot}/robot" in n and f"/runs/{slot}/traj/0" in n  # created empty, with per-vertex colours
+        assert n[f"/runs/{slot}/traj/0"].colors.shape == (1, 2, 3)
+    t = np.linspace(0.0, 12.0, 121)
+    states, controls = straight_run(t, sc.start, sc.goal)
+    theta = 0.1 * t
+    for i in range(0, len(t), 30):  # chunks, as the stepper would stream them
+        sl = slice(i, i + 30)
+        lab.push_samples("r1", t[sl], states[sl], controls[sl])
+        lab.push_samples("r2", t[sl], states[sl] * [1, 0.9, 1, 1], controls[sl])
+        lab.push_samples("r3", t[sl], np.column_stack([states[sl, :2], theta[sl], np.ones(len(t[sl])), 0 * t[sl]]),
+                         controls[sl])
+    lab.flush()
+    n = nodes(server)
+    K = 50
+    chunks = [name for name in n if name.startswith("/runs/0/traj/")]
+    assert len(chunks) == math.ceil((len(t) - 1) / K)
+    pts = np.concatenate([n[f"/runs/0/traj/{c}"].points for c in range(len(chunks))])
+    assert pts.shape == (len(t) - 1, 2, 3)
+    assert np.allclose(pts[:, 0, :2], states[:-1, :2], atol=1e-5) and np.allclose(pts[:, 1, :2], states[1:, :2], atol=1e-5)
+    colours = []
+    for slot in range(3):
+        c = n[f"/runs/{slot}/traj/0"].colors
+        assert c.shape == (K, 2, 3) and np.all(c == c[0, 0])
+        colours.append(c[0, 0].astype(int))
+    assert np.array_equal(colours[0], [214, 39, 40])
+    assert min(np.linalg.norm(a - b) for i, a in enumerate(colours) for b in colours[i + 1 :]) > 40
+    # markers at the newest sample; the diff-drive one shows its heading
+    assert np.allclose(n["/runs/0/robot"].position[:2], states[-1, :2], atol=1e-6)
+    w, _x, _y, z = n["/runs/2/robot"].wxyz
+    assert 2 * math.atan2(z, w) == pytest.approx(theta[-1], abs=1e-6)
+    assert "/runs/2/robot/nose" in n and "/runs/0/robot/nose" not in n
+
+
+def test_pushed_arrays_are_copied_and_updates_assign_fresh_arrays(server, lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "a", "controller": "nadf", "color": None, "robot": "point"}])
+    t = np.linspace(0, 1, 11)
+    states, controls = straight_run(t, sc.start, sc.goal)
+    orig = states.copy()
+    lab.push_samples("a", t[:6], states[:6], controls[:6])
+    states[:6] += 100.0  # the caller reuses its buffer before the ticker ran: the scene must not care
+    lab.flush()
+    h = nodes(server)["/runs/0/traj/0"]
+    first = h.points
+    first_copy = first.copy()
+    lab.push_samples("a", t[6:], states[6:], controls[6:])
+    lab.flush()
+    second = nodes(server)["/runs/0/traj/0"].points
+    assert second is not first and second.shape == (10, 2, 3)
+    assert np.array_equal(first, first_copy), "an array handed to viser was mutated in place"
+    assert np.allclose(second[:, 0, :2], orig[:-1, :2], atol=1e-5)
+    assert np.allclose(second[:, 1, :2], orig[1:, :2], atol=1e-5)
+
+
+def test_timeline_seek_play_live(server, lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "a", "controller": "nadf", "color": None, "robot": "point"},
+                    {"id": "b", "controller": "kinematic", "color": None, "robot": "point"}])
+    t = np.linspace(0.0, 10.0, 201)
+    states, controls = straight_run(t, sc.start, sc.goal)
+    lab.push_samples("a", t, states, controls)
+    lab.push_samples("b", t[:101], states[:101], controls[:101])  # b stopped at 5 s (collided, say)
+    lab.flush()
+    assert lab.playhead == pytest.approx(10.0) and lab.time_slider.max == pytest.approx(10.0)
+
+    def shown_segments(slot):
+        n = nodes(server)
+        return sum(h.points.shape[0] for name, h in n.items()
+                   if name.startswith(f"/runs/{slot}/traj/") and h.visible)
+
+    assert shown_segments(0) == 200 and shown_segments(1) == 100
+    lab.seek(2.5)
+    lab.flush()
+    assert shown_segments(0) == 50 and shown_segments(1) == 50
+    assert np.allclose(nodes(server)["/runs/0/robot"].position[:2], states[50, :2], atol=1e-6)
+    assert lab.time_slider.value == pytest.approx(2.5)
+    # plots follow the playhead and share one time axis
+    data = lab.plot_data()
+    assert data["distance"][0][-1] == pytest.approx(2.5)
+    assert len(data["distance"]) == 3 and len(data["controls"]) == 1 + 2 * 2
+    assert all(len(a) == len(data["distance"][0]) <= 100 for a in data["distance"])
+    d_expected = np.hypot(*(states[50, :2] - np.asarray(sc.goal)))
+    assert data["distance"][1][-1] == pytest.approx(d_expected, rel=1e-6)
+    # play from the playhead at 50x: time advances, the trajectory grows
+    lab.speed_dropdown.value = "50x"
+    lab.play()
+    lab.flush()
+    time.sleep(0.05)
+    lab.flush()
+    assert lab.playhead > 2.5 and shown_segments(0) > 50
+    lab.live()
+    lab.flush()
+    assert shown_segments(0) == 200 and lab.playhead == pytest.approx(10.0)
+
+
+def test_plots_created_per_run_with_numeric_x(server, lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "a", "controller": "nadf", "color": None, "robot": "point", "K": 2.0},
+                    {"id": "b", "controller": "dd", "color": None, "robot": "diff-drive"}])
+    t = np.linspace(0, 4, 41)
+    states, controls = straight_run(t, sc.start, sc.goal)
+    lab.push_samples("a", t, states, controls, extra={"speed": np.full(len(t), 7.0)})
+    lab.push_samples("b", t, np.column_stack([states[:, :2], t, np.full(len(t), 0.5), 0 * t]), controls)
+    lab.flush()
+    assert set(lab._plots) == {"distance", "controls", "heading", "speed", "energy"}
+    for h in lab._plots.values():
+        assert h.scales["x"]["time"] is False  # uPlot's default x is UNIX time (VISER 4)
+    data = lab.plot_data()
+    assert np.allclose(data["speed"][1], 7.0)  # the simulator's value wins over the derived one
+    assert np.allclose(data["speed"][2], 0.5)  # diff-drive: v from the state
+    assert np.allclose(data["heading"][2], data["heading"][0])  # theta = t
+    # energy with K: E = K V + |v|^2 / 2, and V decreases towards the goal
+    e = data["energy"][1]
+    assert e[0] > e[-1] > 0
+    lab.flush()
+    assert np.allclose(lab._plots["distance"].data[1], data["distance"][1])
+
+
+def test_metrics_table_fills_as_runs_finish(lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "a", "controller": "nadf", "color": None, "robot": "point"},
+                    {"id": "b", "controller": "linear", "color": None, "robot": "point"}])
+    md = lab.metrics_md.content
+    assert md.count("running") == 2
+    lab.finish_run("a", "reached", {"settling_time_s": 23.21, "path_length_m": 12.5, "min_clearance_m": 0.2,
+                                    "collision_time_s": None, "series": [1, 2]})
+    md = lab.metrics_md.content
+    assert "Ts [s]" in md and "23.21" in md and "12.5" in md and "series" not in md
+    assert md.count("running") == 1 and "reached" in md
+    lab.finish_run("b", "collided", {"settling_time_s": None, "collision_time_s": 12.9})
+    md = lab.metrics_md.content
+    assert "collided" in md and "12.9" in md and "running" not in md
+    assert "reached" in lab.legend_md.content and "collided" in lab.legend_md.content
+
+
+def test_clear_runs_and_rebegin_reuses_names(server, lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "a", "controller": "nadf", "color": None, "robot": "point"}])
+    lab.clear_runs()
+    assert not any(name.startswith("/runs/") for name in nodes(server))
+    assert lab._plots == {} and "No runs" in lab.legend_md.content
+    lab.begin_runs([{"id": "z", "controller": "apf", "color": None, "robot": "point"}])
+    assert "/runs/0/robot" in nodes(server)
+    with pytest.raises(KeyError):
+        lab.push_samples("a", [0.0], [[1, 1, 0, 0]], [[0, 0]])
+
+
+def test_3d_view_lifts_robots_onto_the_surface(server, lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "a", "controller": "nadf", "color": None, "robot": "point"}])
+    t = np.linspace(0, 1, 3)
+    states, controls = straight_run(t, sc.start, sc.goal)
+    lab.push_samples("a", t[:1], states[:1], controls[:1])
+    lab.flush()
+    z2 = nodes(server)["/runs/0/robot"].position[2]
+    lab.set_view("3d")
+    lab.flush()
+    n = nodes(server)
+    assert n["/field/surface"].visible and lab.view_button.label == "Top-down view"
+    z3 = n["/runs/0/robot"].position[2]
+    assert z3 > z2 + 0.5 * lab._lift(), "the start is the top of the potential hill"
+    assert server.initial_camera.fov > math.radians(30)
+    lab.set_view("2d")
+    lab.flush()
+    assert not nodes(server)["/field/surface"].visible
+    assert nodes(server)["/runs/0/robot"].position[2] == pytest.approx(z2)
+
+
+def test_messages_and_rejected_edits(lab):
+    lab.set_message("solving 256x256 ...")
+    assert "solving" in lab.message_md.content
+    lab.set_message("<script>x</script>", "error")
+    assert "<script>" not in lab.message_md.content and "Error" in lab.message_md.content
+    seen = []
+    lab.on_edit = seen.append
+    lab._emit_edit({"goal": [1.0, 2.0]})
+    assert seen == [{"goal": [1.0, 2.0]}]
+
+    def reject(edit):
+        raise ValueError("goal lies inside obstacles[0]")
+
+    lab.on_edit = reject
+    lab._emit_edit({"goal": [1.0, 2.0]})
+    assert "inside obstacles[0]" in lab.message_md.content
+
+
+def test_concurrent_pushes_with_ticker_running(server, empty):
+    sc, field = empty
+    lab = LabScene(server, max_arrows=50, flush_hz=50, chunk_segments=64)
+    try:
+        lab.set_field(field, sc)
+        lab.begin_runs([{"id": f"r{i}", "controller": "nadf", "color": None, "robot": "point"} for i in range(4)])
+        errors = []
+
+        def worker(rid):
+            try:
+                for k in range(40):
+                    t = np.arange(k * 10, (k + 1) * 10) * 0.01
+                    st, u = straight_run(np.maximum(t, 1e-9), sc.start, sc.goal)
+                    lab.push_samples(rid, t, st, u)
+            except Exception as exc:  # noqa: BLE001 - reported below
+                errors.append(exc)
+
+        th = [threading.Thread(target=worker, args=(f"r{i}",)) for i in range(4)]
+        for x in th:
+            x.start()
+        for x in th:
+            x.join()
+        time.sleep(0.1)
+        lab.flush()
+        assert not errors
+        for i in range(4):
+            assert lab.run_samples(f"r{i}") == 400
+            segs = sum(h.points.shape[0] for name, h in nodes(server).items() if name.startswith(f"/runs/{i}/traj/"))
+            assert segs == 399
+    finally:
+        lab.close()

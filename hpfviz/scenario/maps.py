@@ -712,3 +712,46 @@ def check_world_matches(ref: MapRef, world) -> None:
             f"world {world.width:g} m x {world.height:g} m does not match the map's extent "
             f"{occ.width:g} m x {occ.height:g} m ({occ.summary()}); omit world to derive it from the map"
         )
+
+
+MAP_SUFFIXES = (".yaml", ".yml", ".map", *IMAGE_SUFFIXES)
+
+
+def is_map_path(target) -> bool:
+    """True when ``target`` names an existing map file (by extension) rather than a scenario."""
+    p = Path(str(target))
+    return p.suffix.lower() in MAP_SUFFIXES and p.is_file()
+
+
+def load_target(target: str, scen: str | None = None, index: int = 0, cell_size: float | None = None,
+                start=None, goal=None, **options):
+    """What the CLI commands accept as SCENARIO: a preset, a scenario file / JSON text, or a map
+    file.  A map needs either ``scen`` (a MovingAI ``.scen``; entry ``index``) or ``start`` and
+    ``goal`` [m].  With a scenario, ``scen`` replaces its start/goal by the entry's (the scenario
+    must reference the same map)."""
+    from . import load_scenario
+
+    if is_map_path(target):
+        if scen is not None:
+            return scenario_from_scen(target, scen, index, cell_size=cell_size or 1.0, **options)
+        if start is None or goal is None:
+            raise UserError(f"{target} is a map: give --start X,Y and --goal X,Y [m] or --scen FILE --index I")
+        if cell_size is not None:
+            options["cell_size"] = cell_size
+        return scenario_from_map(target, start, goal, **options)
+    sc = load_scenario(target)
+    if scen is not None:
+        if sc.map is None or sc.map.resolved_kind() != "movingai":
+            raise UserError(f"--scen needs a MovingAI map; scenario {target} has no MovingAI map")
+        entries = load_scen(scen)
+        if not -len(entries) <= index < len(entries):
+            raise UserError(f"{scen}: index {index} out of range (the file has {len(entries)} entries)")
+        e = entries[index]
+        occ = sc.map.load()
+        check_scen_fits(e, occ, scen)
+        c = occ.resolution
+        sc = sc.model_copy(update={"start": e.start_xy(c), "goal": e.goal_xy(c)})
+    if start is not None or goal is not None:
+        sc = _validated({**sc.model_dump(), "start": list(start or sc.start), "goal": list(goal or sc.goal)},
+                        str(target))
+    return sc

@@ -1,0 +1,116 @@
+"""``hpfviz export SCENARIO --what trajectory|field|scenario|metrics|gif --out PATH``.
+
+SCENARIO is a preset, a scenario file, or a map file (with ``--scen FILE --index I`` or
+``--start X,Y --goal X,Y``).  ``trajectory``, ``metrics`` and ``gif`` simulate each controller of
+``--controller a,b`` on the same field; ``metrics`` writes CSV when ``--out`` ends in .csv, else JSON.
+"""
+
+from __future__ import annotations
+
+import json
+
+from ..errors import UserError
+
+
+def add_target_args(p) -> None:
+    """SCENARIO plus the map/scen options shared by export, figures and batch."""
+    p.add_argument("scenario", metavar="SCENARIO", help="preset name, scenario JSON file, or a map file")
+    p.add_argument("--scen", metavar="FILE", help="MovingAI .scen file: take start/goal from entry --index")
+    p.add_argument("--index", type=int, default=0, help="0-based entry of --scen (default 0)")
+    p.add_argument("--cell-size", type=float, default=None, metavar="M",
+                   help="cell size [m] of a MovingAI or image map (MovingAI default 1)")
+    p.add_argument("--start", type=point, default=None, metavar="X,Y", help="start [m] (maps without --scen)")
+    p.add_argument("--goal", type=point, default=None, metavar="X,Y", help="goal [m] (maps without --scen)")
+    p.add_argument("--downsample", type=int, default=None, metavar="K", help="merge KxK map cells (block-max)")
+
+
+def point(text: str) -> tuple[float, float]:
+    import argparse
+
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
+    return (x, y)
+
+
+def params_arg(items: list[str] | None) -> dict:
+    """``--param KEY=VALUE`` (repeatable); VALUE parsed as JSON, else kept as a string."""
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UserError(f"--param expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def target_from_args(args):
+    from ..scenario.maps import load_target
+
+    opts = {} if getattr(args, "downsample", None) in (None, 1) else {"downsample": args.downsample}
+    return load_target(args.scenario, scen=args.scen, index=args.index, cell_size=args.cell_size,
+                       start=args.start, goal=args.goal, **opts)
+
+
+def register(sub) -> None:
+    from ..export import WHATS
+
+    p = sub.add_parser("export", help="export a trajectory CSV, field NPZ, scenario JSON, metrics or a GIF",
+                       description=__doc__)
+    add_target_args(p)
+    p.add_argument("--what", choices=WHATS, required=True, help="what to export")
+    p.add_argument("--controller", default="nadf", help="controller name(s), comma-separated (default nadf)")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE", help="controller parameter (repeatable)")
+    p.add_argument("--duration", type=float, default=None, help="simulated horizon [s]")
+    p.add_argument("--dt", type=float, default=None, help="integration step [s]")
+    p.add_argument("--out", required=True, metavar="PATH", help="output file")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .. import export as E
+
+    scenario = target_from_args(args)
+    field = results = None
+    if args.what in ("field", "trajectory", "metrics", "gif"):
+        field = solve_for(scenario)
+    if args.what in ("trajectory", "metrics", "gif"):
+        from ..sim import simulate
+
+        params = params_arg(args.param)
+        results = [simulate(scenario, c.strip(), params, field=field, duration=args.duration, dt=args.dt)
+                   for c in args.controller.split(",") if c.strip()]
+        if not results:
+            raise UserError("--controller names no controller")
+    fmt = None
+    if args.what == "metrics":
+        fmt = "csv" if args.out.lower().endswith(".csv") else "json"
+    try:
+        content, _ = E.export(args.what, scenario, results, field=field, fmt=fmt)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    path = E.write(content, args.out)
+    size = len(content.encode() if isinstance(content, str) else content)
+    print(f"wrote {path} ({size} bytes)")
+    if results:
+        for r in results:
+            m = r.metrics
+            print(f"  {r.controller}: {r.status}, settling {m.get('settling_time_s')}, "
+                  f"min clearance {m.get('min_clearance_m')}")
+    return 0
+
+
+def solve_for(scenario):
+    """The field the simulator would use: an analytic one (road presets) or a solved grid field."""
+    from ..field import solve_field
+
+    try:
+        from ..field.analytic import field_for
+    except ImportError:  # analytic fields not available
+        field_for = None
+    f = field_for(scenario) if field_for else None
+    return f if f is not None else solve_field(scenario)

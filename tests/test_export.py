@@ -1,0 +1,126 @@
+"""Exports: trajectory CSV, field NPZ, scenario JSON, metrics JSON/CSV, GIF, and the CLI."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from hpfviz import export as E
+from hpfviz.cli import main
+from hpfviz.scenario import parse_scenario
+
+SMALL = {
+    "name": "small",
+    "world": {"width": 4.0, "height": 4.0, "resolution": 0.1},
+    "obstacles": [{"kind": "rect", "x": 1.8, "y": 0.0, "w": 0.4, "h": 2.6}],
+    "start": [0.75, 0.75],
+    "goal": [3.25, 0.75],
+}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return parse_scenario(json.dumps(SMALL))
+
+
+def fake_run(name, t_end=5.0, n=51, status="reached", offset=0.0):
+    """A run along a known curve x = 0.5 + 0.5 t, y = 1 + offset (state x, y, vx, vy)."""
+    t = np.linspace(0.0, t_end, n)
+    S = np.stack([0.5 + 0.5 * t, np.full_like(t, 1.0 + offset), np.full_like(t, 0.5), np.zeros_like(t)], 1)
+    U = np.stack([np.cos(t), np.sin(t)], 1)
+    metrics = {"settling_time_s": t_end * 0.9, "reached": status == "reached", "min_clearance_m": 0.25,
+               "overshoot": None, "steps": n - 1}
+    return SimpleNamespace(t=t, states=S, controls=U, state_names=("x", "y", "vx", "vy"),
+                           control_names=("Fx", "Fy"), status=status, metrics=metrics, controller=name)
+
+
+def test_trajectory_csv_columns_and_distance():
+    a, b = fake_run("nadf"), fake_run("linear-damping", n=11, status="timeout", offset=0.5)
+    goal = (3.0, 1.0)
+    rows = list(csv.DictReader(io.StringIO(E.trajectory_text([a, b], goal))))
+    assert list(rows[0]) == ["controller", "t_s", "x", "y", "vx", "vy", "u_Fx", "u_Fy", "distance_to_goal_m"]
+    assert len(rows) == 51 + 11
+    for r in rows:
+        d = np.hypot(float(r["x"]) - goal[0], float(r["y"]) - goal[1])
+        assert float(r["distance_to_goal_m"]) == pytest.approx(d, rel=1e-8)
+        t = float(r["t_s"])
+        assert float(r["u_Fx"]) == pytest.approx(np.cos(t), abs=1e-6)
+    assert {r["controller"] for r in rows} == {"nadf", "linear-damping"}
+    # no goal -> empty distance column
+    assert all(r["distance_to_goal_m"] == "" for r in csv.DictReader(io.StringIO(E.trajectory_text(a))))
+
+
+def test_metrics_json_and_csv_round_trip():
+    runs = [fake_run("nadf"), fake_run("sliding-mode", status="collided")]
+    js = json.loads(E.metrics_text(runs, "json"))
+    assert [r["controller"] for r in js] == ["nadf", "sliding-mode"] and js[1]["status"] == "collided"
+    assert js[0]["settling_time_s"] == pytest.approx(4.5) and js[0]["overshoot"] is None
+    rows = list(csv.DictReader(io.StringIO(E.metrics_text(runs, "csv"))))
+    assert float(rows[0]["settling_time_s"]) == pytest.approx(4.5) and rows[0]["overshoot"] == ""
+    with pytest.raises(ValueError):
+        E.metrics_text(runs, "xml")
+
+
+def test_field_npz_contents(scenario):
+    from hpfviz.field import solve_field
+
+    f = solve_field(scenario)
+    z = np.load(io.BytesIO(E.field_bytes(f)))
+    assert z["potential"].shape == (40, 40) and z["descent"].shape == (40, 40, 2)
+    assert np.array_equal(z["blocked"], scenario.occupancy())
+    assert np.array_equal(np.isnan(z["potential"]), ~z["free"])
+    assert np.allclose(z["x"], (np.arange(40) + 0.5) * 0.1) and float(z["resolution"]) == 0.1
+    assert z["goal"].tolist() == [3.25, 0.75] and str(z["bc"]) == "neumann"
+    free = z["free"]
+    assert np.nanmax(z["potential"]) <= 1 + 1e-9 and np.nanmin(z["potential"][free]) >= -1e-9  # maximum principle
+
+
+def test_scenario_json_round_trip(scenario):
+    assert parse_scenario(E.scenario_text(scenario)) == scenario
+
+
+def test_gif_frames_show_the_runs(scenario):
+    a, b = fake_run("nadf"), fake_run("linear-damping", offset=1.5)
+    data = E.gif_bytes(scenario, [a, b], frames=6, dpi=60, size_in=4.0)
+    im = Image.open(io.BytesIO(data))
+    assert im.format == "GIF" and im.n_frames == 6 and im.size == (240, 240)
+    im.seek(0)
+    first = np.asarray(im.convert("RGB")).astype(int)
+    im.seek(5)
+    last = np.asarray(im.convert("RGB")).astype(int)
+
+    def has(img, hex_colour):
+        c = np.array([int(hex_colour[i : i + 2], 16) for i in (1, 3, 5)])
+        return (np.abs(img - c).sum(axis=2) < 60).sum()
+
+    # the grown trajectory lines appear in the last frame, many more pixels than the legend swatch
+    for colour in E.COLORS[:2]:
+        assert has(last, colour) > has(first, colour) + 20
+
+
+def test_cli_export_end_to_end(tmp_path, capsys):
+    sc = tmp_path / "s.json"
+    sc.write_text(json.dumps(SMALL))
+    out = tmp_path / "m.csv"
+    assert main(["export", str(sc), "--what", "metrics", "--controller", "nadf,kinematic", "--duration", "20",
+                 "--out", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert [r["controller"] for r in rows] == ["nadf", "kinematic"]
+    tr = tmp_path / "t.csv"
+    assert main(["export", str(sc), "--what", "trajectory", "--duration", "5", "--dt", "0.05", "--out", str(tr)]) == 0
+    lines = tr.read_text().splitlines()
+    assert lines[0].startswith("controller,t_s,x,y") and len(lines) == 1 + 101
+    assert main(["export", str(sc), "--what", "field", "--out", str(tmp_path / "f.npz")]) == 0
+    assert np.load(tmp_path / "f.npz")["potential"].shape == (40, 40)
+    capsys.readouterr()
+    # user mistakes: one line, exit 2
+    assert main(["export", "no-such-thing", "--what", "scenario", "--out", str(tmp_path / "x.json")]) == 2
+    assert main(["export", str(sc), "--what", "trajectory", "--controller", "warp", "--out", str(tr)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "no scenario file or preset" in err and "warp" in err

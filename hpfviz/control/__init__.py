@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import pkgutil
 
 from .base import (
     REGISTRY,
@@ -18,17 +19,11 @@ from .base import (
     scaled_guidance,
 )
 
-# Built-in controllers; a module not written yet (or owned by another engineer and still
-# missing) is skipped so the package stays importable.
-_BUILTIN = ["kinematic", "linear_damping", "nadf", "sliding_mode", "apf",
-            "dd_kinematic", "dd_linear", "dd_direction", "dd_joint", "dd_torque",
-            "dd_undamped"]  # dd_undamped: Fig. 15 contrast (engineer B)
-for _mod in _BUILTIN:
-    try:
-        importlib.import_module(f"{__name__}.{_mod}")
-    except ModuleNotFoundError as _exc:
-        if _exc.name != f"{__name__}.{_mod}":
-            raise
+# Every module of this package but base is a controller (one per file); importing it
+# registers it.  Discovery keeps this file out of the way of the engineers adding controllers.
+for _info in pkgutil.iter_modules(__path__):
+    if _info.name != "base" and not _info.name.startswith("_"):
+        importlib.import_module(f"{__name__}.{_info.name}")
 
 __all__ = [
     "REGISTRY", "TAPER_RADIUS_M", "Controller", "ControllerParams", "controller_names", "get_controller",

@@ -30,6 +30,7 @@ Caps from :mod:`hpfviz.limits`: ``MAX_DURATION_S`` and ``MAX_STEPS`` (duration /
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any, Callable
 
 import numpy as np
@@ -39,7 +40,7 @@ from ..control.base import Controller, make_controller, scaled_guidance
 from ..errors import UserError
 from ..field.geometry import Circle, Rect, signed_clearance
 from ..robots import MODELS
-from .metrics import SETTLING_FRACTION, MetricsAccumulator, max_deviation
+from .metrics import SETTLING_FRACTION, compute_metrics, max_deviation
 from .result import SimResult
 
 DEFAULT_DT_S = 0.01
@@ -77,19 +78,24 @@ def check_timing(duration: float, dt: float) -> int:
     return steps
 
 
-def check_slip(slip: dict | None, model) -> dict | None:
+def check_slip(slip, model):
+    """Validate ``slip`` (one window dict or a list of them) for ``model``; UserError if bad."""
     if slip is None:
         return None
-    if not isinstance(slip, dict) or set(slip) - {"wheel", "t0", "t1"} or not {"wheel", "t0", "t1"} <= set(slip):
-        raise UserError('slip must be {"wheel": "right"|"left", "t0": s, "t1": s}')
-    if slip["wheel"] not in ("right", "left"):
-        raise UserError(f"slip.wheel must be 'right' or 'left', got {slip['wheel']!r}")
-    t0, t1 = slip["t0"], slip["t1"]
-    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (t0, t1)) or not 0 <= t0 <= t1:
-        raise UserError(f"slip window needs 0 <= t0 <= t1 [s], got t0={t0!r}, t1={t1!r}")
+    wins = [slip] if isinstance(slip, dict) else slip
+    if not isinstance(wins, (list, tuple)) or not wins:
+        raise UserError('slip must be {"wheel": "right"|"left", "t0": s, "t1": s} or a list of such windows')
+    for w in wins:
+        if not isinstance(w, dict) or set(w) != {"wheel", "t0", "t1"}:
+            raise UserError('slip must be {"wheel": "right"|"left", "t0": s, "t1": s} or a list of such windows')
+        if w["wheel"] not in ("right", "left"):
+            raise UserError(f"slip.wheel must be 'right' or 'left', got {w['wheel']!r}")
+        t0, t1 = w["t0"], w["t1"]
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (t0, t1)) or not 0 <= t0 <= t1:
+            raise UserError(f"slip window needs 0 <= t0 <= t1 [s], got t0={t0!r}, t1={t1!r}")
     if not hasattr(model, "apply_slip"):
         raise UserError(f"wheel slip applies to the diff-drive models only, not to {model.name}")
-    return dict(slip)
+    return slip if isinstance(slip, dict) else [dict(w) for w in wins]
 
 
 def sample_potential(field, points: np.ndarray) -> np.ndarray | None:
@@ -267,7 +273,8 @@ class Stepper:
     """A fixed-step RK4 run that can be advanced a few steps at a time (the live lab).
 
     ``advance(n)`` integrates up to n steps and returns how many were done; ``done`` tells
-    when a terminal event happened; ``result()`` assembles the :class:`SimResult` so far.
+    when a terminal event happened; ``result()`` assembles the :class:`SimResult` so far
+    (metrics over every step; the series keep every ``record_every``-th step).
     Iterating yields ``(t, state (n,), control (m,))`` after every step.
     """
 
@@ -286,25 +293,16 @@ class Stepper:
         self.events: list[dict] = []
         self.collision_time = None
         self._still_since = None
-        self.acc = MetricsAccumulator(ctx.start, ctx.goal)
         c0 = float(ctx.clearance(self.x[:, 0:2])[0])
-        self.acc.min_clear = c0
         self._c = c0
         k1, u1 = ctx.deriv(0.0, self.x)
         self._first = (k1, u1)
         self._ts, self._xs, self._us, self._vs, self._cs = [0.0], [self.x[0].copy()], [u1[0].copy()], \
             [ctx.velocity(self.x, k1)[0].copy()], [c0]
         if c0 < 0:
+            self.collision_time = 0.0
             self._finish("collided", {"kind": "collided", "t": 0.0, "position": self.x[0, :2].tolist(),
                                       "clearance_m": c0})
-            self.collision_time = 0.0
-
-    def _record(self, t, x, u, v, c):
-        self._ts.append(t)
-        self._xs.append(x.copy())
-        self._us.append(u.copy())
-        self._vs.append(v.copy())
-        self._cs.append(c)
 
     def _finish(self, status: str, event: dict) -> None:
         self.status = status
@@ -312,39 +310,34 @@ class Stepper:
         self.done = True
 
     def advance(self, n: int = 1) -> int:
+        """Integrate up to ``n`` steps (fewer if a terminal event happens); returns the count."""
         ctx = self.ctx
         done_steps = 0
         while done_steps < n and not self.done:
             t, x, dt = self.t, self.x, ctx.dt
-            dt = min(dt, ctx.duration - t) if ctx.duration - t > 1e-12 else dt
             x1, k1, u1 = rk4_step(ctx, t, x, dt, self._first)
             t1 = t + dt
-            v0 = ctx.velocity(x, k1)
-            p0, p1 = x[0, :2], x1[0, :2]
             c1 = float(ctx.clearance(x1[:, 0:2])[0])
-            collided = c1 < 0 or not np.all(np.isfinite(x1))
-            if collided and np.all(np.isfinite(x1)):
-                s = self._c / (self._c - c1) if self._c > c1 else 1.0
+            finite = bool(np.all(np.isfinite(x1)))
+            collided = c1 < 0 or not finite
+            if collided:
+                s = self._c / (self._c - c1) if finite and self._c > c1 else 1.0
                 t1 = t + s * dt
                 x1 = x + s * (x1 - x)
-                p1 = x1[0, :2]
-            self.acc.step(t, t1 - t, p0, p1, v0[0], u1[0], min(c1, self._c), t1)
             self.t, self.x, self._c, self.k = t1, x1, c1, self.k + 1
             done_steps += 1
-            k1n, u1n = ctx.deriv(t1, x1) if not collided else (k1, u1)
+            k1n, u1n = ctx.deriv(t1, x1)
             self._first = (k1n, u1n)
             v1 = ctx.velocity(x1, k1n)[0]
-            last = False
+            p1 = x1[0, :2]
             if collided:
                 self.collision_time = t1
                 self._finish("collided", {"kind": "collided", "t": t1, "position": p1.tolist(), "clearance_m": c1})
-                last = True
             elif ctx.goal is not None:
                 d = float(np.hypot(*(p1 - ctx.goal)))
                 speed = float(np.hypot(*v1))
                 if d <= ctx.eps and speed <= REST_SPEED_MPS:
                     self._finish("reached", {"kind": "reached", "t": t1, "distance_m": d, "speed_mps": speed})
-                    last = True
                 elif speed < STALL_SPEED_MPS:
                     if self._still_since is None:
                         self._still_since = t1
@@ -353,15 +346,15 @@ class Stepper:
                                             "distance_m": d})
                 else:
                     self._still_since = None
-            if not last and t1 >= ctx.duration - 1e-9:
+            if not self.done and self.k >= ctx.steps:
                 self._finish("timeout", {"kind": "timeout", "t": t1})
-                last = True
-            if last or self.k % self.record_every == 0:
-                self._record(t1, x1[0], u1n[0], v1, c1)
+            self._ts.append(t1)
+            self._xs.append(x1[0].copy())
+            self._us.append(u1n[0].copy())
+            self._vs.append(v1.copy())
+            self._cs.append(c1)
             if self.on_step is not None and self.on_step(t1, x1[0], u1n[0]) is False and not self.done:
                 self._finish("timeout", {"kind": "stopped", "t": t1})
-                if self.k % self.record_every:
-                    self._record(t1, x1[0], u1n[0], v1, c1)
         return done_steps
 
     def __iter__(self):
@@ -377,28 +370,132 @@ class Stepper:
     def result(self) -> SimResult:
         return _assemble(self.ctx, np.array(self._ts), np.array(self._xs), np.array(self._us), np.array(self._vs),
                          np.array(self._cs), self.status if self.done else "timeout", list(self.events),
-                         self.acc, self.collision_time, "rk4")
+                         self.collision_time, "rk4", self.record_every)
 
 
-def _assemble(ctx: Context, t, xs, us, vs, cs, status, events, acc, collision_time, method) -> SimResult:
-    energy, kind = ctx.energy(xs, vs)
-    trace = getattr(ctx.field, "trace", None)
-    deviation = None
-    if callable(trace) and ctx.goal is not None:
+_TRACE_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def kinematic_path(field, start) -> np.ndarray | None:
+    """``field.trace(start)`` (M, 2) [m], cached per field and start; None if unavailable."""
+    trace = getattr(field, "trace", None)
+    if not callable(trace):
+        return None
+    key = (round(float(start[0]), 12), round(float(start[1]), 12))
+    try:
+        cache = _TRACE_CACHE.setdefault(field, {})
+    except TypeError:  # not weak-referenceable
+        cache = {}
+    if key not in cache:
         try:
-            path = np.asarray(trace(tuple(ctx.start)))
+            cache[key] = np.asarray(trace(key), dtype=float)
         except Exception:  # a field whose trace cannot start here (e.g. a blocked start)
-            path = None
-        deviation = max_deviation(xs[:, 0:2], path)
-    metrics = acc.finish(status, float(t[-1]), xs[-1, 0:2], collision_time, energy, kind, deviation)
-    res = SimResult(t=t, states=xs, controls=us, status=status, events=events, metrics=metrics,
+            cache[key] = None
+    return cache[key]
+
+
+def _assemble(ctx: Context, t, xs, us, vs, cs, status, events, collision_time, method, record_every=1) -> SimResult:
+    energy, kind = ctx.energy(xs, vs)
+    deviation = None
+    if ctx.goal is not None:
+        deviation = max_deviation(xs[:, 0:2], kinematic_path(ctx.field, ctx.start))
+    metrics = compute_metrics(t, xs[:, 0:2], vs, us, cs, ctx.start, ctx.goal, status, collision_time, energy, kind,
+                              deviation)
+    keep = slice(None)
+    if record_every > 1 and len(t) > 2:
+        idx = np.arange(0, len(t), record_every)
+        if idx[-1] != len(t) - 1:
+            idx = np.append(idx, len(t) - 1)
+        keep = idx
+    res = SimResult(t=t[keep], states=xs[keep], controls=us[keep], status=status, events=events, metrics=metrics,
                     controller=ctx.controller.name, params=ctx.controller.params,
                     state_names=tuple(ctx.model.state_names), control_names=tuple(ctx.model.control_names),
-                    model=ctx.controller.model, dt=ctx.dt, method=method, energy=energy, clearance=cs)
+                    model=ctx.controller.model, dt=ctx.dt, method=method,
+                    energy=None if energy is None else energy[keep], clearance=cs[keep])
     extra = getattr(ctx.field, "extra_metrics", None)
     if callable(extra):
         res.metrics.update(extra(res))
     return res
+
+
+# ------------------------------------------------------------------------ compiled path
+def _stall_event(t, pos, vel, goal, eps):
+    """The first "stalled" event (speed < 1 mm/s for 2 s outside the goal band), or None."""
+    if goal is None or len(t) < 2:
+        return None
+    d = np.hypot(*(pos - goal).T)
+    still = (np.hypot(*vel.T) < STALL_SPEED_MPS) & (d > eps)
+    still[0] = False
+    i = 1
+    while i < len(t):
+        if still[i]:
+            j = i
+            while j + 1 < len(t) and still[j + 1]:
+                j += 1
+            # the stepper reports it at the first step where t - t_i >= STALL_TIME_S
+            k = np.nonzero(t[i:j + 1] - t[i] >= STALL_TIME_S - 1e-12)[0]
+            if k.size:
+                return {"kind": "stalled", "t": float(t[i]), "position": pos[i + k[0]].tolist(),
+                        "distance_m": float(d[i + k[0]])}
+            i = j + 1
+        else:
+            i += 1
+    return None
+
+
+def _simulate_compiled(ctx: Context, record_every: int = 1) -> SimResult:
+    """The same RK4 closed loop as :class:`Stepper`, run by the numba kernel (N = 1)."""
+    from .kernels import CODES, pack_geometry, pack_params, rk4_points
+
+    kin = ctx.controller.model == "point-kinematic"
+    X = np.zeros((1, 4))
+    X[0, : len(ctx.x0)] = ctx.x0
+    n = ctx.steps
+    rec = np.zeros((1, n + 1, 4))
+    out = [np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)]
+    rects, circles, pv, po = pack_geometry(ctx.shapes)
+    goal = np.zeros(2) if ctx.goal is None else ctx.goal
+    mass = float(getattr(getattr(ctx.model, "params", None), "mass", 1.0))
+    desc = ctx.sampler.d
+    rk4_points(desc, ctx.sampler.h, np.array([CODES[ctx.controller.name]]), pack_params(ctx.controller)[None, :],
+               np.array([1.0 / mass]), X, ctx.dt, n, goal, ctx.goal is not None,
+               np.array([ctx.eps or 0.0]), REST_SPEED_MPS, rects, circles, pv, po, ctx.width, ctx.height, 1, rec, *out)
+    code, t_end = int(out[0][0]), float(out[1][0])
+    k = int(round(t_end / ctx.dt)) if code != 2 else int(math.ceil(t_end / ctx.dt - 1e-9))
+    k = min(max(k, 0), n)
+    R = rec[0, : k + 1]
+    t = np.arange(k + 1) * ctx.dt
+    t[-1] = t_end
+    xs = R[:, :2] if kin else R
+    vs = R[:, 2:4].copy()
+    us = np.asarray(ctx.control(0.0, xs), dtype=float) if len(xs) else np.zeros((0, 2))
+    cs = ctx.clearance(R[:, :2])
+    if code == 2:
+        cs[-1] = float(out[3][0])  # as the stepper: the clearance at the step that detected the contact
+    events = []
+    stall = _stall_event(t, R[:, :2], vs, ctx.goal, ctx.eps)
+    status = {0: "timeout", 1: "reached", 2: "collided"}[code]
+    if stall is not None and (status != "collided" or stall["t"] < t_end):
+        events.append(stall)
+    p1 = R[-1, :2]
+    collision_time = None
+    if status == "collided":
+        collision_time = t_end
+        events.append({"kind": "collided", "t": t_end, "position": p1.tolist(), "clearance_m": float(out[3][0])})
+    elif status == "reached":
+        events.append({"kind": "reached", "t": t_end, "distance_m": float(np.hypot(*(p1 - ctx.goal))),
+                       "speed_mps": float(np.hypot(*vs[-1]))})
+    else:
+        events.append({"kind": "timeout", "t": t_end})
+    return _assemble(ctx, t, xs, us, vs, cs, status, events, collision_time, "rk4", record_every)
+
+
+def use_compiled(ctx: Context) -> bool:
+    """Whether the numba kernel can run this closed loop (built-in point controller, grid field)."""
+    from .kernels import compiled
+
+    return (ctx.slip is None and isinstance(ctx.sampler, GridGuidance) and compiled(ctx.controller)
+            and ctx.controller.model in ("point-kinematic", "point-dynamic"))
 
 
 # ------------------------------------------------------------------------- adaptive scipy
@@ -423,8 +520,9 @@ def _simulate_scipy(ctx: Context) -> SimResult:
         return max(float(np.hypot(*(y[:2] - ctx.goal))) - ctx.eps, float(np.hypot(*v)) - REST_SPEED_MPS)
 
     arrive.terminal, arrive.direction = True, -1
-    t_eval = np.append(np.arange(0.0, ctx.duration, ctx.dt), ctx.duration)
-    sol = solve_ivp(f, (0.0, ctx.duration), ctx.x0, method="RK45", t_eval=t_eval, events=[hit, arrive],
+    horizon = ctx.steps * ctx.dt
+    t_eval = np.arange(ctx.steps + 1) * ctx.dt
+    sol = solve_ivp(f, (0.0, horizon), ctx.x0, method="RK45", t_eval=t_eval, events=[hit, arrive],
                     rtol=1e-6, atol=1e-9)
     ts, xs = list(sol.t), list(sol.y.T)
     status, events, tc = "timeout", [], None
@@ -449,13 +547,7 @@ def _simulate_scipy(ctx: Context) -> SimResult:
         k, u = ctx.deriv(float(ti), xi[None, :])
         us.append(u[0])
         vs.append(ctx.velocity(xi[None, :], k)[0])
-    us, vs = np.array(us), np.array(vs)
-    cs = ctx.clearance(X[:, :2])
-    acc = MetricsAccumulator(ctx.start, ctx.goal)
-    acc.min_clear = float(cs[0])
-    for i in range(len(t) - 1):
-        acc.step(t[i], t[i + 1] - t[i], X[i, :2], X[i + 1, :2], vs[i], us[i], float(min(cs[i], cs[i + 1])), t[i + 1])
-    return _assemble(ctx, t, X, us, vs, cs, status, events, acc, tc, "scipy")
+    return _assemble(ctx, t, X, np.array(us), np.array(vs), ctx.clearance(X[:, :2]), status, events, tc, "scipy")
 
 
 # ----------------------------------------------------------------------------- public API
@@ -469,7 +561,7 @@ def stepper(scenario, controller: str | Controller = "nadf", params: dict | None
 
 def simulate(scenario, controller: str | Controller = "nadf", params: dict | None = None, field=None,
              duration: float | None = None, dt: float | None = None, method: str = "rk4", record_every: int = 1,
-             on_step=None, slip: dict | None = None, x0=None) -> SimResult:
+             on_step=None, slip: dict | None = None, x0=None, engine: str = "auto") -> SimResult:
     """Simulate one robot on ``scenario`` and return a :class:`SimResult`.
 
     scenario   duck-typed: ``start``, ``goal``, ``robot`` (kind, mass, ...), ``shapes()``,
@@ -486,6 +578,9 @@ def simulate(scenario, controller: str | Controller = "nadf", params: dict | Non
     slip       ``{"wheel": "right"|"left", "t0": s, "t1": s}``: that wheel transmits nothing in
                the window (diff-drive models only).
     x0         initial state (n,) overriding the scenario's start at rest.
+    engine     ``"auto"`` runs the built-in point controllers on a grid field through the
+               compiled kernel (:mod:`hpfviz.sim.kernels`, same closed loop, ~1000x faster),
+               everything else step by step in Python; ``"python"`` / ``"numba"`` force one.
     """
     if method not in METHODS:
         raise UserError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -494,4 +589,12 @@ def simulate(scenario, controller: str | Controller = "nadf", params: dict | Non
         if on_step is not None:
             raise UserError("on_step needs the fixed-step method rk4")
         return _simulate_scipy(ctx)
+    if engine not in ("auto", "python", "numba"):
+        raise UserError(f"engine must be auto, python or numba, got {engine!r}")
+    if on_step is None and engine != "python" and use_compiled(ctx):
+        return _simulate_compiled(ctx, record_every)
+    if engine == "numba":
+        raise UserError(f"no compiled law for controller {ctx.controller.name} with this field/robot; use engine='python'")
+    if not isinstance(record_every, int) or record_every < 1:
+        raise UserError(f"record_every must be an integer >= 1, got {record_every!r}")
     return Stepper(ctx, record_every=record_every, on_step=on_step).run()

@@ -41,8 +41,6 @@ definitions through ``field.extra_metrics(result) -> dict``, merged into the met
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 EXCLUDE_RADIUS_M = 0.5
@@ -59,94 +57,73 @@ METRIC_NAMES = (
 )
 
 
-class MetricsAccumulator:
-    """Online accumulation over the integration steps, independent of the recording stride."""
+def compute_metrics(t: np.ndarray, pos: np.ndarray, vel: np.ndarray, u: np.ndarray, clearance: np.ndarray,
+                    start, goal, status: str, collision_time: float | None = None,
+                    energy: np.ndarray | None = None, energy_kind: str | None = None,
+                    deviation: float | None = None) -> dict:
+    """All metrics (see the module doc) from full-resolution series of one run.
 
-    def __init__(self, start: np.ndarray, goal: np.ndarray | None):
-        self.start = np.asarray(start, dtype=float)
-        self.goal = None if goal is None else np.asarray(goal, dtype=float)
-        self.d0 = None if self.goal is None else float(np.hypot(*(self.start - self.goal)))
-        self.eps = None if self.d0 is None else SETTLING_FRACTION * self.d0
-        self.path = 0.0
-        self.peak = 0.0
-        self.peak_excl = 0.0
-        self.effort = 0.0
-        self.tv = 0.0
-        self.switches = 0
-        self.max_speed = 0.0
-        self.min_clear = math.inf
-        self.last_outside = 0.0
-        self.entered_at = None
-        self.arrival_dir = None
-        self.overshoot = None
-        self.prev_u = None
-        self.steps = 0
-
-    def step(self, t: float, dt: float, p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, u: np.ndarray,
-             clearance: float, t1: float) -> None:
-        """Account for one step from time t (position p0, velocity v0, control u) to t1 (p1)."""
-        self.steps += 1
-        self.path += float(np.hypot(*(p1 - p0)))
-        un = float(np.sqrt(np.dot(u, u)))
-        self.peak = max(self.peak, un)
-        near = np.hypot(*(p0 - self.start)) < EXCLUDE_RADIUS_M
-        if self.goal is not None:
-            near = near or np.hypot(*(p0 - self.goal)) < EXCLUDE_RADIUS_M
-        if not near:
-            self.peak_excl = max(self.peak_excl, un)
-        self.effort += un * un * (t1 - t)
-        if self.prev_u is not None:
-            self.tv += float(np.abs(u - self.prev_u).sum())
-            self.switches += int(np.count_nonzero(np.sign(u) * np.sign(self.prev_u) < 0))
-        self.prev_u = np.array(u, dtype=float)
-        self.max_speed = max(self.max_speed, float(np.hypot(*v0)))
-        self.min_clear = min(self.min_clear, clearance)
-        if self.goal is not None:
-            r = p1 - self.goal
-            d = float(np.hypot(*r))
-            if d > self.eps:
-                self.last_outside = t1
-            if self.entered_at is None and d <= self.eps:
-                self.entered_at = t1
-                step = p1 - p0
-                n = np.hypot(*step)
-                self.arrival_dir = step / n if n > 0 else None
-                self.overshoot = 0.0
-            if self.arrival_dir is not None:
-                self.overshoot = max(self.overshoot, float(r @ self.arrival_dir) / self.d0)
-
-    def finish(self, status: str, t_end: float, p_end: np.ndarray, collision_time: float | None,
-               energy: np.ndarray | None, energy_kind: str | None, deviation: float | None) -> dict:
-        final_d = None if self.goal is None else float(np.hypot(*(p_end - self.goal)))
-        settling = None
-        if self.goal is not None and status != "collided" and final_d <= self.eps:
-            settling = self.last_outside
-        e = {"energy_kind": energy_kind, "energy_initial": None, "energy_final": None,
-             "energy_max_rise": None, "energy_max_rise_rel": None}
-        if energy is not None and len(energy):
-            rise = float(np.max(energy - np.minimum.accumulate(energy)))
-            e.update(energy_initial=float(energy[0]), energy_final=float(energy[-1]), energy_max_rise=rise,
-                     energy_max_rise_rel=rise / abs(float(energy[0])) if energy[0] else None)
-        return {
-            "reached": status == "reached",
-            "collided": status == "collided",
-            "collision_time_s": collision_time,
-            "settling_time_s": settling,
-            "overshoot": self.overshoot,
-            "min_clearance_m": self.min_clear if math.isfinite(self.min_clear) else None,
-            "path_length_m": self.path,
-            "final_distance_m": final_d,
-            "peak_control": self.peak,
-            "peak_control_excl": self.peak_excl,
-            "control_effort": self.effort,
-            "chattering": self.tv,
-            "switches_per_s": self.switches / t_end if t_end > 0 else 0.0,
-            "max_speed_mps": self.max_speed,
-            **e,
-            "max_deviation_m": deviation,
-            "duration_s": t_end,
-            "steps": self.steps,
-        }
+    ``t`` (T,) [s]; ``pos``, ``vel`` (T, 2) [m, m/s]; ``u`` (T, m) the control at each sample;
+    ``clearance`` (T,) [m]; ``start``, ``goal`` (2,) [m] (goal None: no goal metrics);
+    ``status`` the run's status; ``energy`` (T,) [J] or None."""
+    t = np.asarray(t, dtype=float)
+    pos = np.asarray(pos, dtype=float)
+    u = np.asarray(u, dtype=float).reshape(len(t), -1)
+    start = np.asarray(start, dtype=float)
+    T = len(t)
+    steps = np.diff(pos, axis=0)
+    dts = np.diff(t)
+    un = np.sqrt((u * u).sum(axis=1))
+    near = np.hypot(*(pos - start).T) < EXCLUDE_RADIUS_M
+    out = {"reached": status == "reached", "collided": status == "collided", "collision_time_s": collision_time}
+    settling = overshoot = final_d = None
+    if goal is not None:
+        goal = np.asarray(goal, dtype=float)
+        d0 = float(np.hypot(*(start - goal)))
+        eps = SETTLING_FRACTION * d0
+        rel = pos - goal
+        d = np.hypot(rel[:, 0], rel[:, 1])
+        near |= d < EXCLUDE_RADIUS_M
+        final_d = float(d[-1])
+        outside = np.nonzero(d > eps)[0]
+        if status != "collided" and final_d <= eps:
+            settling = float(t[outside[-1]]) if outside.size else 0.0
+        inside = np.nonzero(d <= eps)[0]
+        if inside.size and d0 > 0:
+            i = int(inside[0])
+            step = pos[i] - pos[i - 1] if i > 0 else np.zeros(2)
+            n = float(np.hypot(*step))
+            overshoot = 0.0
+            if n > 0:
+                overshoot = max(0.0, float((rel[i:] @ (step / n)).max()) / d0)
+    far = ~near
+    e = {"energy_kind": energy_kind, "energy_initial": None, "energy_final": None,
+         "energy_max_rise": None, "energy_max_rise_rel": None}
+    if energy is not None and len(energy) and np.all(np.isfinite(energy)):
+        rise = float(np.max(energy - np.minimum.accumulate(energy)))
+        e.update(energy_initial=float(energy[0]), energy_final=float(energy[-1]), energy_max_rise=rise,
+                 energy_max_rise_rel=rise / abs(float(energy[0])) if energy[0] else None)
+    du = np.diff(u, axis=0)
+    flips = (np.sign(u[1:]) * np.sign(u[:-1])) < 0
+    t_end = float(t[-1]) if T else 0.0
+    out.update({
+        "settling_time_s": settling,
+        "overshoot": overshoot,
+        "min_clearance_m": float(np.min(clearance)) if len(clearance) and np.isfinite(np.min(clearance)) else None,
+        "path_length_m": float(np.hypot(steps[:, 0], steps[:, 1]).sum()) if T > 1 else 0.0,
+        "final_distance_m": final_d,
+        "peak_control": float(un.max()) if T else 0.0,
+        "peak_control_excl": float(un[far].max()) if far.any() else 0.0,
+        "control_effort": float((un[:-1] ** 2 * dts).sum()) if T > 1 else 0.0,
+        "chattering": float(np.abs(du).sum()),
+        "switches_per_s": float(flips.sum()) / t_end if t_end > 0 else 0.0,
+        "max_speed_mps": float(np.hypot(*np.asarray(vel, dtype=float).T).max()) if T else 0.0,
+        **e,
+        "max_deviation_m": deviation,
+        "duration_s": t_end,
+        "steps": T - 1,
+    })
+    return out
 
 
 def polyline_distance(points: np.ndarray, path: np.ndarray, chunk: int = 2048) -> np.ndarray:

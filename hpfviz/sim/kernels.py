@@ -1,0 +1,258 @@
+"""Compiled (numba) RK4 for many point robots at once: the hot path of batches and single runs.
+
+One kernel advances N independent point robots, each with its own controller code and
+parameters, on one grid field's descent array (bilinear between cell centres, clamped, as
+``Field.guidance``), with the exact obstacle geometry (rectangles, circles, polygons, outer
+walls) checked after every step.  The laws are the same as the Python controllers in
+``hpfviz.control`` (a test compares both paths):
+
+====  ===============  =======================================  ===========================
+code  controller       control (force [N], or velocity [m/s])    params p[3:7]
+====  ===============  =======================================  ===========================
+0     kinematic        v = u_g                   (eq. 2)          -
+1     linear-damping   F = u_g − B v             (eq. 3)          B
+2     nadf             F = u_g + u_d(v, u_g)     (eq. 4)          B_along, B_across, Bd, phi_one
+3     sliding-mode     F = −U0 sign|sat(v − λ u_g)               λ, U0, φ
+====  ===============  =======================================  ===========================
+
+``p[0:3]`` = (scaling: 0 raw / 1 unit, K, a).  States are (x, y, vx, vy) for every code; for
+the kinematic point (vx, vy) holds the commanded velocity at the current position.
+Status codes: 0 running / timeout, 1 reached, 2 collided.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+CODES = {"kinematic": 0, "linear-damping": 1, "nadf": 2, "sliding-mode": 3}
+RUNNING, REACHED, COLLIDED = 0, 1, 2
+
+
+@njit(cache=True)
+def _sample(desc, h, x, y):
+    ny, nx = desc.shape[0], desc.shape[1]
+    fx = x / h - 0.5
+    fy = y / h - 0.5
+    fx = min(max(fx, 0.0), nx - 1.0)
+    fy = min(max(fy, 0.0), ny - 1.0)
+    i0 = min(int(fx), max(nx - 2, 0))
+    j0 = min(int(fy), max(ny - 2, 0))
+    i1 = min(i0 + 1, nx - 1)
+    j1 = min(j0 + 1, ny - 1)
+    tx = fx - i0
+    ty = fy - j0
+    w00 = (1 - tx) * (1 - ty)
+    w01 = tx * (1 - ty)
+    w10 = (1 - tx) * ty
+    w11 = tx * ty
+    gx = desc[j0, i0, 0] * w00 + desc[j0, i1, 0] * w01 + desc[j1, i0, 0] * w10 + desc[j1, i1, 0] * w11
+    gy = desc[j0, i0, 1] * w00 + desc[j0, i1, 1] * w01 + desc[j1, i0, 1] * w10 + desc[j1, i1, 1] * w11
+    return gx, gy
+
+
+@njit(cache=True)
+def _scaled(desc, h, x, y, p, gxl, gyl, has_goal):
+    gx, gy = _sample(desc, h, x, y)
+    if p[0] == 0.0:
+        return p[1] * gx, p[1] * gy
+    n = math.sqrt(gx * gx + gy * gy)
+    if n == 0.0:
+        return 0.0, 0.0
+    s = p[2] / n
+    if has_goal:
+        d = math.sqrt((x - gxl) ** 2 + (y - gyl) ** 2)
+        s *= min(1.0, d / 0.5)
+    return s * gx, s * gy
+
+
+@njit(cache=True)
+def _control(code, p, vx, vy, ux, uy):
+    if code == 0:
+        return ux, uy
+    if code == 1:
+        return ux - p[3] * vx, uy - p[3] * vy
+    if code == 2:
+        n = math.sqrt(ux * ux + uy * uy)
+        if n == 0.0:
+            return -p[5] * vx, -p[5] * vy
+        gx = ux / n
+        gy = uy / n
+        va = gx * vx + gy * vy
+        vn = -gy * vx + gx * vy
+        if p[6] == 0.0:
+            va = min(va, 0.0)
+        return (ux + p[4] * vn * gy - p[3] * va * gx, uy - p[4] * vn * gx - p[3] * va * gy)
+    # sliding mode
+    sx = vx - p[3] * ux
+    sy = vy - p[3] * uy
+    if p[5] > 0.0:
+        return (-p[4] * min(max(sx / p[5], -1.0), 1.0), -p[4] * min(max(sy / p[5], -1.0), 1.0))
+    return -p[4] * np.sign(sx), -p[4] * np.sign(sy)
+
+
+@njit(cache=True)
+def _deriv(desc, h, code, p, minv, x, y, vx, vy, gxl, gyl, has_goal):
+    ux, uy = _scaled(desc, h, x, y, p, gxl, gyl, has_goal)
+    fx, fy = _control(code, p, vx, vy, ux, uy)
+    if code == 0:
+        return fx, fy, 0.0, 0.0, fx, fy
+    return vx, vy, fx * minv, fy * minv, fx, fy
+
+
+@njit(cache=True)
+def clearance_point(x, y, rects, circles, pverts, poffs, width, height):
+    """Signed clearance [m] of (x, y) to the obstacles and the outer walls (exact)."""
+    best = min(min(x, width - x), min(y, height - y))
+    for k in range(rects.shape[0]):
+        qx = abs(x - (rects[k, 0] + 0.5 * rects[k, 2])) - 0.5 * rects[k, 2]
+        qy = abs(y - (rects[k, 1] + 0.5 * rects[k, 3])) - 0.5 * rects[k, 3]
+        d = math.sqrt(max(qx, 0.0) ** 2 + max(qy, 0.0) ** 2) + min(max(qx, qy), 0.0)
+        best = min(best, d)
+    for k in range(circles.shape[0]):
+        best = min(best, math.sqrt((x - circles[k, 0]) ** 2 + (y - circles[k, 1]) ** 2) - circles[k, 2])
+    for k in range(poffs.shape[0] - 1):
+        a, b = poffs[k], poffs[k + 1]
+        dmin = np.inf
+        inside = False
+        for i in range(a, b):
+            j = i + 1 if i + 1 < b else a
+            x1, y1 = pverts[i, 0], pverts[i, 1]
+            x2, y2 = pverts[j, 0], pverts[j, 1]
+            ex, ey = x2 - x1, y2 - y1
+            den = ex * ex + ey * ey
+            s = 0.0 if den == 0.0 else min(max(((x - x1) * ex + (y - y1) * ey) / den, 0.0), 1.0)
+            dmin = min(dmin, math.sqrt((x - x1 - s * ex) ** 2 + (y - y1 - s * ey) ** 2))
+            if y1 != y2 and ((y1 > y) != (y2 > y)):
+                if x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+                    inside = not inside
+        if dmin <= 1e-12:
+            inside = True
+        best = min(best, -dmin if inside else dmin)
+    return best
+
+
+@njit(cache=True, parallel=True)
+def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, has_goal, eps, rest_speed,
+               rects, circles, pverts, poffs, width, height, record_every, rec,
+               status, t_end, last_out, min_clear, path_len):
+    """Advance robots ``X (N, 4)`` in place by up to ``nsteps`` RK4 steps of ``dt`` [s].
+
+    Per robot i: controller ``codes[i]`` with ``params[i]`` (see module doc), 1/mass ``minv[i]``,
+    settling band ``eps[i]`` [m].  Outputs (N,): status, end time [s], last time outside the
+    band [s], min clearance [m], path length [m].  ``rec (N, R, 4)`` receives the state every
+    ``record_every`` steps (R = 0 to skip); after a terminal event the last state is repeated."""
+    N = X.shape[0]
+    R = rec.shape[1]
+    gxl, gyl = goal[0], goal[1]
+    for i in prange(N):
+        code = codes[i]
+        p = params[i]
+        mi = minv[i]
+        x, y, vx, vy = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
+        if code == 0:
+            _, _, _, _, vx, vy = _deriv(desc, h, code, p, mi, x, y, vx, vy, gxl, gyl, has_goal)
+        c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
+        mc = c
+        st = RUNNING
+        t = 0.0
+        lo = 0.0
+        pl = 0.0
+        if R > 0:
+            rec[i, 0, 0], rec[i, 0, 1], rec[i, 0, 2], rec[i, 0, 3] = x, y, vx, vy
+        if c < 0.0:
+            st = COLLIDED
+        k = 0
+        while k < nsteps and st == RUNNING:
+            a1, b1, c1, d1, _, _ = _deriv(desc, h, code, p, mi, x, y, vx, vy, gxl, gyl, has_goal)
+            a2, b2, c2, d2, _, _ = _deriv(desc, h, code, p, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
+                                          vx + 0.5 * dt * c1, vy + 0.5 * dt * d1, gxl, gyl, has_goal)
+            a3, b3, c3, d3, _, _ = _deriv(desc, h, code, p, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
+                                          vx + 0.5 * dt * c2, vy + 0.5 * dt * d2, gxl, gyl, has_goal)
+            a4, b4, c4, d4, _, _ = _deriv(desc, h, code, p, mi, x + dt * a3, y + dt * b3,
+                                          vx + dt * c3, vy + dt * d3, gxl, gyl, has_goal)
+            nx_ = x + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+            ny_ = y + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
+            if code == 0:
+                nvx, nvy = vx, vy
+            else:
+                nvx = vx + dt / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4)
+                nvy = vy + dt / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4)
+            t1 = t + dt
+            cn = clearance_point(nx_, ny_, rects, circles, pverts, poffs, width, height)
+            finite = math.isfinite(nx_) and math.isfinite(ny_) and math.isfinite(nvx) and math.isfinite(nvy)
+            if cn < 0.0 or not finite:
+                s = c / (c - cn) if (finite and c > cn) else 1.0
+                t1 = t + s * dt
+                nx_ = x + s * (nx_ - x)
+                ny_ = y + s * (ny_ - y)
+                nvx = vx + s * (nvx - vx)
+                nvy = vy + s * (nvy - vy)
+                st = COLLIDED
+            if code == 0 and st == RUNNING:
+                _, _, _, _, nvx, nvy = _deriv(desc, h, code, p, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
+            pl += math.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
+            mc = min(mc, cn)
+            x, y, vx, vy, c, t = nx_, ny_, nvx, nvy, cn, t1
+            k += 1
+            if has_goal:
+                d = math.sqrt((x - gxl) ** 2 + (y - gyl) ** 2)
+                if d > eps[i]:
+                    lo = t
+                elif st == RUNNING and math.sqrt(vx * vx + vy * vy) <= rest_speed:
+                    st = REACHED
+            if R > 0 and (k % record_every == 0 or st != RUNNING):
+                r = min(k // record_every + (1 if k % record_every else 0), R - 1)
+                rec[i, r, 0], rec[i, r, 1], rec[i, r, 2], rec[i, r, 3] = x, y, vx, vy
+                if st != RUNNING:
+                    for q in range(r + 1, R):
+                        rec[i, q, 0], rec[i, q, 1], rec[i, q, 2], rec[i, q, 3] = x, y, vx, vy
+        X[i, 0], X[i, 1], X[i, 2], X[i, 3] = x, y, vx, vy
+        status[i] = st
+        t_end[i] = t
+        last_out[i] = lo
+        min_clear[i] = mc
+        path_len[i] = pl
+
+
+def pack_geometry(shapes) -> tuple:
+    """(rects (R, 4), circles (C, 3), polygon vertices (P, 2), offsets (npoly + 1,)) for the kernel."""
+    from ..field.geometry import Circle, Rect
+
+    rects = [(s.x, s.y, s.w, s.h) for s in shapes if isinstance(s, Rect)]
+    circles = [(s.x, s.y, s.r) for s in shapes if isinstance(s, Circle)]
+    polys = [np.asarray(s.points, dtype=float) for s in shapes if not isinstance(s, (Rect, Circle))]
+    offs = np.zeros(len(polys) + 1, dtype=np.int64)
+    for k, pv in enumerate(polys):
+        offs[k + 1] = offs[k] + len(pv)
+    verts = np.concatenate(polys) if polys else np.zeros((0, 2))
+    return (np.asarray(rects, dtype=float).reshape(-1, 4), np.asarray(circles, dtype=float).reshape(-1, 3),
+            np.ascontiguousarray(verts, dtype=float), offs)
+
+
+def pack_params(controller) -> np.ndarray:
+    """The kernel's parameter row (7,) of a built-in point controller instance."""
+    p = controller.p
+    row = np.zeros(7)
+    row[0] = 0.0 if p.scaling == "raw" else 1.0
+    row[1], row[2] = p.K, p.a
+    name = controller.name
+    if name == "linear-damping":
+        row[3] = p.B
+    elif name == "nadf":
+        row[3] = p.Bd if p.B_along is None else p.B_along
+        row[4] = p.Bd if p.B_across is None else p.B_across
+        row[5] = p.Bd
+        row[6] = 1.0 if p.phi == "one" else 0.0
+    elif name == "sliding-mode":
+        row[3], row[4], row[5] = p.lam, p.U0, p.phi
+    return row
+
+
+def compiled(controller) -> bool:
+    """Whether a controller instance has a compiled law here (exact class, not a subclass)."""
+    from ..control.base import REGISTRY
+
+    return controller.name in CODES and type(controller) is REGISTRY.get(controller.name)

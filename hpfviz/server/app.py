@@ -1,0 +1,195 @@
+"""The FastAPI app factory: routes, error mapping, body-size cap, static page, lifespan.
+
+No work happens at import time.  ``create_app(settings)`` builds the app; its lifespan starts
+the session reaper and, on shutdown (Ctrl-C), cancels every run and stops every session's
+viser server so the ports are freed.
+
+Error mapping (every error body is ``{"detail": ..., "message": "<one line>"}``):
+
+=========================================  ======  =====================================
+cause                                      status  example message
+=========================================  ======  =====================================
+malformed JSON, NaN, schema violation      422     ``body.world.resolution: ...``
+layout problem (goal in obstacle, ...)     422     ``goal: [5, 5] lies inside obstacles[0]``
+bad controller / parameter / cap           422     ``controller nadf: parameter Bd=...``
+body over ``max_upload_bytes``             413     ``request body exceeds 5242880 bytes``
+unknown session / run / obstacle           404
+too many simulations at once               429
+too many sessions                          503
+=========================================  ======  =====================================
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from pydantic import ValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from ..errors import UserError, format_validation_error
+from .sessions import CapacityError, SessionManager, SessionNotFound
+from .settings import ServerSettings
+
+log = logging.getLogger("hpfviz.server")
+
+
+class BodySizeLimit:
+    """ASGI middleware: 413 for bodies over ``max_bytes`` (by Content-Length, or counted)."""
+
+    def __init__(self, app, max_bytes: int):
+        self.app = app
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        headers = dict(scope.get("headers") or [])
+        length = headers.get(b"content-length")
+        if length is not None and length.isdigit() and int(length) > self.max_bytes:
+            return await _too_large(self.max_bytes, send)
+        seen = 0
+        started = False
+
+        async def counting_receive():
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.max_bytes:
+                    raise _TooLarge
+            return message
+
+        async def tracking_send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, counting_receive, tracking_send)
+        except _TooLarge:
+            if not started:
+                await _too_large(self.max_bytes, send)
+
+
+class _TooLarge(Exception):
+    pass
+
+
+async def _too_large(max_bytes: int, send) -> None:
+    msg = f"request body exceeds the server's limit of {max_bytes} bytes"
+    resp = JSONResponse({"detail": msg, "message": msg}, status_code=413)
+    await resp({"type": "http"}, None, send)
+
+
+def _error(status: int, message: str, detail=None) -> JSONResponse:
+    return JSONResponse({"detail": detail if detail is not None else message, "message": message}, status_code=status)
+
+
+def _request_validation_message(exc: RequestValidationError) -> str:
+    parts = []
+    for e in exc.errors():
+        loc = [str(p) for p in e.get("loc", ()) if p != "body"]
+        # drop pydantic's union tags (e.g. "rect") from obstacle locations
+        msg = str(e.get("msg", "invalid")).removeprefix("Value error, ")
+        if e.get("type") == "json_invalid":
+            ctx = e.get("ctx") or {}
+            msg = f"malformed JSON ({ctx.get('error', 'invalid')})"
+        parts.append(f"{'.'.join(loc) or 'body'}: {msg}")
+    return "; ".join(parts)
+
+
+def create_app(settings: ServerSettings | None = None, *, scene_factory: Callable | None = None) -> FastAPI:
+    """Build the lab's FastAPI app.  ``scene_factory(viser_server) -> scene`` replaces
+    :class:`hpfviz.server.scene.LabScene` (tests); ``settings`` defaults to the environment."""
+    settings = settings or ServerSettings()
+    manager = SessionManager(settings, scene_factory=scene_factory)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        from threadpoolctl import threadpool_limits
+
+        # Many sessions solve at once on few cores: multi-threaded BLAS only fights itself
+        # (NOTES 1b measured 10-30x slowdowns of AMG; here a 400-unknown solve took 5 s).
+        blas = threadpool_limits(limits=1)
+        manager.start()
+        try:
+            yield
+        finally:
+            manager.shutdown()
+            blas.restore_original_limits()
+
+    app = FastAPI(
+        title="hpfviz live lab",
+        version=_version(),
+        description="Harmonic potential field navigation lab: edit a scenario, solve its field, "
+        "compare controllers. Bodies and responses use the same models as the scenario files.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.manager = manager
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_bytes)
+
+    @app.exception_handler(RequestValidationError)
+    async def _on_request_validation(request: Request, exc: RequestValidationError):
+        return _error(422, _request_validation_message(exc), _safe_errors(exc.errors()))
+
+    @app.exception_handler(ValidationError)
+    async def _on_validation(request: Request, exc: ValidationError):
+        return _error(422, format_validation_error(exc), _safe_errors(exc.errors()))
+
+    @app.exception_handler(UserError)
+    async def _on_user_error(request: Request, exc: UserError):
+        return _error(422, str(exc))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _on_http(request: Request, exc: StarletteHTTPException):
+        return _error(exc.status_code, str(exc.detail))
+
+    @app.exception_handler(SessionNotFound)
+    async def _on_missing(request: Request, exc: SessionNotFound):
+        return _error(404, f"no session {exc.args[0]!r} (it was closed or the server restarted)")
+
+    @app.exception_handler(CapacityError)
+    async def _on_capacity(request: Request, exc: CapacityError):
+        return _error(exc.status_code, str(exc))
+
+    from .routes import files, meta, runs, sessions
+
+    for module in (meta, sessions, runs, files):
+        app.include_router(module.router, prefix="/api")
+
+    web = settings.web_dir
+    if web.is_dir():
+        app.mount("/web", StaticFiles(directory=web), name="web")
+
+        @app.get("/", include_in_schema=False)
+        def index():
+            return FileResponse(web / "index.html", headers={"Cache-Control": "no-cache"})
+
+    return app
+
+
+def _safe_errors(errors) -> list:
+    """pydantic error dicts without the raw ``ctx``/``input`` objects (not always JSON-able)."""
+    out = []
+    for e in errors:
+        d = {k: v for k, v in e.items() if k in ("type", "loc", "msg")}
+        d["loc"] = [str(p) for p in d.get("loc", ())]
+        out.append(d)
+    return out
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hpfviz")
+    except PackageNotFoundError:
+        return "0+unknown"

@@ -1,0 +1,186 @@
+"""The server's only doorway into the core (field solve, controllers, simulation, exports).
+
+Everything here is a thin call of :mod:`hpfviz.field`, :mod:`hpfviz.control` and
+:mod:`hpfviz.sim`; keeping the calls in one module keeps the routes and sessions free of core
+details (and makes the core easy to swap in tests).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..errors import format_validation_error
+
+
+# ------------------------------------------------------------------------------- helpers
+def jsonable(x: Any) -> Any:
+    """Plain JSON types from numpy scalars/arrays; NaN and inf become None."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def error_message(exc: BaseException) -> str:
+    """One readable line for a user-facing error (pydantic errors name the field)."""
+    if type(exc).__name__ == "ValidationError":
+        return format_validation_error(exc)
+    return str(exc) or type(exc).__name__
+
+
+# --------------------------------------------------------------------------------- field
+def solve(scenario, warm=None):
+    """Solve the scenario's field (paper eq. 1), warm-started from ``warm`` when compatible."""
+    from ..field import solve_field
+
+    if warm is not None:
+        same = (getattr(warm, "grid", None) == scenario.grid() and getattr(warm, "bc", None) == scenario.field.bc)
+        if same:
+            try:
+                return solve_field(scenario, warm=warm)
+            except TypeError:  # an engine without warm starts
+                pass
+    return solve_field(scenario)
+
+
+def field_json(field) -> dict[str, Any]:
+    """``Field.to_json()`` (grid, solver, timing, flatness), JSON-safe."""
+    return jsonable(field.to_json())
+
+
+def field_preview(field, max_side: int = 64, arrows_side: int = 24) -> dict[str, Any]:
+    """A compact picture of ``field`` for the page's 2D canvas.
+
+    ``potential``: (my, mx) nested lists, rows bottom-to-top, block means of V over free cells
+    (None where a block has no free cell), ``my, mx <= max_side``.  ``arrows``: ``[[x, y, ux,
+    uy], ...]`` unit descent directions −∇V/|∇V| [m, m, 1, 1] at the centres of an
+    ``arrows_side``-per-axis lattice, free cells only (where |∇V| > 0)."""
+    grid = field.grid
+    nx, ny, h = grid.nx, grid.ny, grid.resolution
+    V = np.asarray(field.potential, dtype=float)
+    free = np.asarray(field.free, dtype=bool) & np.isfinite(V)
+    k = max(1, math.ceil(max(nx, ny) / max_side))
+    my, mx = math.ceil(ny / k), math.ceil(nx / k)
+    pad = ((0, my * k - ny), (0, mx * k - nx))
+    Vp = np.pad(np.where(free, V, 0.0), pad)
+    Fp = np.pad(free, pad)
+    s = Vp.reshape(my, k, mx, k).sum(axis=(1, 3))
+    c = Fp.reshape(my, k, mx, k).sum(axis=(1, 3))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        coarse = np.where(c > 0, s / np.maximum(c, 1), np.nan)
+
+    step = max(nx, ny) * h / arrows_side
+    xs = np.arange(step / 2, nx * h, step)
+    ys = np.arange(step / 2, ny * h, step)
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.stack([X.ravel(), Y.ravel()], axis=1)
+    cells = grid.cell_of(pts)
+    keep = free[cells[:, 0], cells[:, 1]]
+    pts = pts[keep]
+    arrows: list[list[float]] = []
+    if len(pts):
+        g = np.asarray(field.guidance(pts), dtype=float)
+        n = np.hypot(g[:, 0], g[:, 1])
+        ok = n > 0
+        u = g[ok] / n[ok, None]
+        arrows = np.round(np.column_stack([pts[ok], u]), 4).tolist()
+    return {
+        "nx": nx, "ny": ny, "resolution": h, "width": nx * h, "height": ny * h,
+        "block": k, "potential": jsonable(np.round(coarse, 5)), "arrows": arrows,
+    }
+
+
+# --------------------------------------------------------------------------- controllers
+def controller_catalogue() -> list[dict[str, Any]]:
+    """Every registered controller: name, robot, model, equation, doc, params (human ranges)
+    and the JSON Schema of its ``Params`` model (defaults, bounds)."""
+    from ..control import base
+
+    out = []
+    for name in base.controller_names():
+        cls = base.REGISTRY[name]
+        doc = (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+        out.append({
+            "name": name, "robot": cls.robot, "model": cls.model, "equation": cls.equation, "doc": doc,
+            "params": jsonable(base.param_specs(cls)), "params_schema": cls.Params.model_json_schema(),
+        })
+    return out
+
+
+def check_controller(name: str, params: dict) -> dict[str, Any]:
+    """Validate a controller choice (UserError naming the bad name/parameter and the accepted
+    ones); returns ``{"name", "params" (full, validated), "robot"}``."""
+    from ..control import base
+
+    ctrl = base.make_controller(name, params)
+    return {"name": name, "params": jsonable(ctrl.params), "robot": type(ctrl).robot}
+
+
+# ---------------------------------------------------------------------------- simulation
+def default_duration(duration: float | None, cap: float) -> float:
+    """The horizon [s] a lab run uses: the request's, else the simulator's default, capped."""
+    from .. import sim
+
+    return float(min(cap, sim.DEFAULT_DURATION_S) if duration is None else duration)
+
+
+def run_streaming(
+    scenario, field, controller: str, params: dict, *, duration: float, dt: float | None,
+    max_samples: int, chunk_s: float | None, on_chunk: Callable[..., None],
+):
+    """Simulate one controller (fixed-step RK4, :func:`hpfviz.sim.stepper`), handing the
+    samples to ``on_chunk(t (k,), states (k, n), controls (k, m), extra)`` as they are
+    computed; returns the final ``SimResult`` (decimated to at most ``max_samples`` samples).
+
+    ``on_chunk`` may raise to abort the run (cancellation); the exception propagates.
+    ``chunk_s`` [s] is the simulated time per chunk (None: about 40 chunks per run)."""
+    from .. import sim
+
+    dt = sim.DEFAULT_DT_S if dt is None else dt
+    steps = max(1, math.ceil(duration / dt))
+    every = max(1, math.ceil(steps / max_samples))
+    buf_t: list[float] = []
+    buf_x: list[np.ndarray] = []
+    buf_u: list[np.ndarray] = []
+    count = 0
+
+    def on_step(t, state, control):
+        nonlocal count
+        count += 1
+        if count % every == 0:
+            buf_t.append(t)
+            buf_x.append(np.array(state, dtype=float))
+            buf_u.append(np.array(control, dtype=float))
+
+    st = sim.stepper(scenario, controller, params=params, field=field, duration=duration, dt=dt,
+                     record_every=every, on_step=on_step)
+    x0 = np.asarray(st.ctx.x0, dtype=float)
+    u0 = np.asarray(st.ctx.control(0.0, x0[None, :]), dtype=float)[0]
+    names = {"state_names": list(st.ctx.model.state_names), "control_names": list(st.ctx.model.control_names)}
+    on_chunk(np.zeros(1), x0[None, :], u0[None, :], names)
+    chunk_steps = max(1, round(chunk_s / dt)) if chunk_s else max(1, steps // 40)
+    while not st.done:
+        st.advance(chunk_steps)
+        if st.done and (not buf_t or buf_t[-1] < st.t):  # the terminal sample is always shown
+            buf_t.append(st.t)
+            buf_x.append(np.array(st.x[0], dtype=float))
+            buf_u.append(buf_u[-1] if buf_u else u0)
+        if buf_t:
+            t, x, u = np.array(buf_t), np.array(buf_x), np.array(buf_u)
+            buf_t.clear(), buf_x.clear(), buf_u.clear()
+            on_chunk(t, x, u, None)
+    return st.result()

@@ -1,0 +1,176 @@
+"""Sessions and their scenario: create/delete, scenario get/replace, obstacle add/update/delete,
+solve, the compact field preview for the page, and the SSE event stream."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Annotated
+
+from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
+from fastapi.responses import StreamingResponse
+
+from ...errors import UserError
+from ...scenario import Obstacle, Scenario, load_scenario, preset_names
+from .. import engine
+from ..events import CLOSED
+from ..schemas import EditResult, SessionCreate, SessionInfo, SolveResult
+from . import manager_of, session_of
+
+router = APIRouter(tags=["sessions"])
+
+
+@router.post("/sessions", response_model=SessionInfo, status_code=201)
+def create_session(request: Request, body: SessionCreate | None = None):
+    """Open a session (its own scenario, field, runs and viser scene) on ``scenario``, on
+    ``preset``, or on the server's default scenario.  Returns its id and viser URL."""
+    m = manager_of(request)
+    body = body or SessionCreate()
+    if body.scenario is not None:
+        scenario = body.scenario
+    elif body.preset is not None:
+        if body.preset not in preset_names():
+            raise UserError(f"preset: unknown preset {body.preset!r}; presets: {', '.join(preset_names())}")
+        scenario = load_scenario(body.preset)
+    else:
+        scenario = load_scenario(m.settings.scenario)
+    session = m.create_checked(scenario)
+    return session.info()
+
+
+@router.get("/sessions/{sid}", response_model=SessionInfo)
+def get_session(request: Request, sid: str):
+    return session_of(request, sid).info()
+
+
+@router.delete("/sessions/{sid}", status_code=204)
+def delete_session(request: Request, sid: str):
+    """Close the session: cancel its runs, stop its viser server."""
+    manager_of(request).delete(sid)
+    return Response(status_code=204)
+
+
+# ------------------------------------------------------------------------------ scenario
+@router.get("/sessions/{sid}/scenario", response_model=Scenario)
+def get_scenario(request: Request, sid: str, response: Response):
+    """The session's scenario, exactly as a scenario file (header ``X-Revision``)."""
+    s = session_of(request, sid)
+    with s.lock:
+        response.headers["X-Revision"] = str(s.revision)
+        return s.scenario
+
+
+@router.put("/sessions/{sid}/scenario", response_model=EditResult)
+def put_scenario(request: Request, sid: str, scenario: Scenario):
+    """Replace the scenario.  It is validated first (schema, caps, start/goal free and
+    connected); on any error the reply is 422 naming the problem and the layout is kept."""
+    s = session_of(request, sid)
+    rev = s.apply(scenario)
+    return {"revision": rev, "scenario": scenario}
+
+
+def _edit_obstacles(request: Request, sid: str, edit) -> dict:
+    s = session_of(request, sid)
+    with s.lock:
+        data = s.scenario.model_dump()
+    obstacles = list(data["obstacles"])
+    edit(obstacles)
+    data["obstacles"] = obstacles
+    candidate = Scenario.model_validate(data)
+    return {"revision": s.apply(candidate), "scenario": candidate}
+
+
+def _check_index(obstacles: list, index: int) -> None:
+    if not 0 <= index < len(obstacles):
+        raise HTTPException(404, f"obstacles[{index}] does not exist (the scenario has {len(obstacles)} obstacles)")
+
+
+@router.post("/sessions/{sid}/obstacles", response_model=EditResult, status_code=201)
+def add_obstacle(request: Request, sid: str, obstacle: Annotated[Obstacle, Body()]):
+    """Append an obstacle (``kind`` rect / circle / polygon)."""
+    return _edit_obstacles(request, sid, lambda obs: obs.append(obstacle.model_dump()))
+
+
+@router.put("/sessions/{sid}/obstacles/{index}", response_model=EditResult)
+def update_obstacle(request: Request, sid: str, index: int, obstacle: Annotated[Obstacle, Body()]):
+    """Replace obstacle ``index`` (move, resize, change its kind)."""
+    def edit(obs):
+        _check_index(obs, index)
+        obs[index] = obstacle.model_dump()
+    return _edit_obstacles(request, sid, edit)
+
+
+@router.delete("/sessions/{sid}/obstacles/{index}", response_model=EditResult)
+def delete_obstacle(request: Request, sid: str, index: int):
+    def edit(obs):
+        _check_index(obs, index)
+        del obs[index]
+    return _edit_obstacles(request, sid, edit)
+
+
+# --------------------------------------------------------------------------------- field
+@router.post("/sessions/{sid}/solve", response_model=SolveResult)
+def solve(request: Request, sid: str):
+    """Solve (or wait for the solve in flight of) the current scenario; returns the field's
+    stats (``Field.to_json()``: grid, solver, iterations, residual, timing, flat cells)."""
+    s = session_of(request, sid)
+    rev, field = s.current_field()
+    return {"revision": rev, "field": engine.field_json(field)}
+
+
+@router.get("/sessions/{sid}/field")
+def field_preview(
+    request: Request, sid: str,
+    size: int = Query(64, ge=4, le=256, description="Largest side of the downsampled potential [cells]."),
+    arrows: int = Query(24, ge=2, le=64, description="Arrows per side of the arrow lattice."),
+    wait: bool = Query(True, description="Wait for the solve in flight (else return the last field)."),
+):
+    """A compact field for the page's canvas: downsampled potential (rows bottom-to-top,
+    null where blocked), unit guidance arrows ``[x, y, ux, uy]``, and the field stats."""
+    s = session_of(request, sid)
+    if wait:
+        rev, field = s.current_field()
+    else:
+        with s.lock:
+            rev, field = s.field_revision, s.field
+        if field is None:
+            return {"revision": rev, "ready": False, "error": s.field_error}
+    out = engine.field_preview(field, max_side=size, arrows_side=arrows)
+    out.update(revision=rev, ready=True, error=None, stats=engine.field_json(field))
+    return out
+
+
+# -------------------------------------------------------------------------------- events
+@router.get("/sessions/{sid}/events")
+async def events(
+    request: Request, sid: str,
+    max_events: int | None = Query(None, ge=1, description="Close the stream after this many events (scripts)."),
+):
+    """Server-sent events: ``scenario``, ``solving``, ``field``, ``runs``, ``run`` (progress and
+    final status), ``paused``, ``error``; the first event (``hello``) carries the current state."""
+    s = session_of(request, sid)
+    sub = s.events.subscribe(asyncio.get_running_loop())
+    hello = {"kind": "hello", "seq": 0, "revision": s.revision, "field_revision": s.field_revision,
+             "field_error": s.field_error, "runs": [r.info() for r in list(s.runs.values())]}
+
+    async def stream():
+        sent = 0
+        try:
+            yield f"data: {json.dumps(hello)}\n\n"
+            while max_events is None or sent < max_events:
+                try:
+                    event = await asyncio.wait_for(sub.queue.get(), timeout=15.0)
+                except TimeoutError:
+                    yield ": keep-alive\n\n"
+                    continue
+                if event is CLOSED:
+                    yield f"data: {json.dumps({'kind': 'closed'})}\n\n"
+                    break
+                s.touch()
+                yield f"data: {json.dumps(engine.jsonable(event))}\n\n"
+                sent += 1
+        finally:
+            s.events.unsubscribe(sub)
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

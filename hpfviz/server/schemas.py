@@ -1,0 +1,103 @@
+"""Request/response envelopes of the API.
+
+The payloads themselves are the core's models: a scenario body or response IS
+:class:`hpfviz.scenario.Scenario`, an obstacle IS :data:`hpfviz.scenario.Obstacle`, controller
+parameters are validated by each controller's own ``Params`` model.  Only the small wrappers
+the API needs around them live here.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..scenario import Scenario
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class SessionCreate(_Model):
+    """``POST /api/sessions``: open on a preset (or file name the server may read) or on a scenario."""
+
+    preset: str | None = Field(None, description="Preset name; default: the server's --scenario.")
+    scenario: Scenario | None = Field(None, description="A full scenario (wins over preset).")
+
+
+class SessionInfo(_Model):
+    id: str
+    viser_url: str | None = Field(description="URL of this session's viser scene (None when viser is off).")
+    viser_port: int | None
+    share_path: str = Field(description="Relative link that opens this session: /?session=ID.")
+    revision: int = Field(description="Counter of accepted edits of the scenario.")
+    scenario_name: str
+
+
+class EditResult(_Model):
+    """Reply to every accepted edit: the new revision and the scenario now in force."""
+
+    revision: int
+    scenario: Scenario
+
+
+class SolveResult(_Model):
+    revision: int = Field(description="Scenario revision this field belongs to.")
+    field: dict[str, Any] = Field(description="Field.to_json(): grid, free/unreachable cells, solver, timing, flatness.")
+
+
+class ControllerChoice(_Model):
+    controller: str = Field(description="Registered controller name (GET /api/controllers).")
+    params: dict[str, Any] = Field(default_factory=dict, description="Overrides of the controller's Params defaults.")
+    color: str | None = Field(None, pattern=r"^#[0-9a-fA-F]{6}$", description="Trajectory colour #rrggbb.")
+
+
+class RunRequest(_Model):
+    """``POST /api/sessions/{id}/runs``: one comparison = several controllers run side by side."""
+
+    controllers: list[ControllerChoice] = Field(min_length=1)
+    duration: float | None = Field(None, gt=0, description="Simulated horizon [s]; default the simulator's.")
+    dt: float | None = Field(None, gt=0, le=1.0, description="Integration step [s]; default the simulator's.")
+    speed: float | None = Field(
+        None, gt=0, le=1000,
+        description="Pace of the live stream in simulated seconds per wall second; None: as fast as possible.",
+    )
+
+
+class RunInfo(_Model):
+    id: str
+    controller: str
+    params: dict[str, Any]
+    robot: str
+    color: str
+    status: Literal["queued", "running", "reached", "collided", "timeout", "cancelled", "error"]
+    progress: float = Field(description="Fraction of the horizon simulated so far, 0..1.")
+    samples: int
+    t: float = Field(description="Simulated time reached [s].")
+    metrics: dict[str, Any]
+    error: str | None = None
+
+
+class RunsInfo(_Model):
+    paused: bool
+    runs: list[RunInfo]
+
+
+class PauseRequest(_Model):
+    paused: bool
+
+
+class ControllerInfo(_Model):
+    name: str
+    robot: str
+    model: str
+    equation: str
+    doc: str
+    params: list[dict[str, Any]] = Field(description="[{name, default, range, description}] (human-readable ranges).")
+    params_schema: dict[str, Any] = Field(description="JSON Schema of the controller's Params model (defaults, bounds).")
+
+
+class PresetInfo(_Model):
+    name: str
+    description: str

@@ -1,0 +1,650 @@
+"""Lab sessions: one user's scenario, field, runs and viser scene, and the manager of all of them.
+
+Concurrency model
+-----------------
+* API handlers (uvicorn's thread pool) validate a *candidate* scenario first and swap it in
+  only when it is valid, so a rejected edit never touches the session (``apply``).
+* Every accepted edit bumps ``revision`` and asks for a re-solve.  At most one solve job per
+  session is in flight (a shared executor, 2 workers by default); it waits ``debounce_s``,
+  solves the newest scenario warm-started from the previous field, and loops while newer
+  edits arrived meanwhile -- so a burst of edits costs one or two solves, never a queue.
+* Runs are threads bounded by ``max_sims_per_session`` and ``max_sims_total``; each checks its
+  session's cancel flag at every streamed chunk.  A new comparison, an edit of the scenario or
+  closing the session cancels the runs in flight.
+* The scene (:class:`hpfviz.server.scene.LabScene`) is only ever called from these worker
+  threads, and a scene failure is logged, never propagated to the API.
+"""
+
+from __future__ import annotations
+
+import logging
+import secrets
+import socket
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from ..errors import UserError
+from . import engine
+from .events import EventBus
+from .settings import ServerSettings
+
+log = logging.getLogger("hpfviz.server")
+
+#: Distinct trajectory colours (Okabe-Ito, colour-blind safe), cycled per comparison.
+PALETTE = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000"]
+
+
+class CapacityError(Exception):
+    """A server-wide or per-session cap was hit (HTTP 429/503); the message names the cap."""
+
+    def __init__(self, message: str, status_code: int = 429):
+        super().__init__(message)
+        self.status_code = status_code
+
+
+class SessionNotFound(KeyError):
+    pass
+
+
+# --------------------------------------------------------------------------------- runs
+class RunRecord:
+    """One controller's run inside a comparison; samples arrive in chunks while it runs."""
+
+    def __init__(self, run_id: str, controller: str, params: dict, robot: str, color: str, duration: float | None):
+        self.id = run_id
+        self.controller = controller
+        self.params = params
+        self.robot = robot
+        self.color = color
+        self.duration = duration
+        self.status = "queued"
+        self.error: str | None = None
+        self.metrics: dict[str, Any] = {}
+        self.result = None  # SimResult once finished
+        self.t_now = 0.0
+        self.samples = 0
+        self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.thread: threading.Thread | None = None
+        self.state_names: list[str] = []
+        self.control_names: list[str] = []
+
+    @property
+    def finished(self) -> bool:
+        return self.status not in ("queued", "running")
+
+    def add_chunk(self, t: np.ndarray, states: np.ndarray, controls: np.ndarray) -> None:
+        self._chunks.append((t, states, controls))
+        self.samples += len(t)
+        if len(t):
+            self.t_now = float(t[-1])
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``t (T,)``, ``states (T, n)``, ``controls (T, m)`` recorded so far."""
+        if self.result is not None:
+            return self.result.t, self.result.states, self.result.controls
+        if not self._chunks:
+            return np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0))
+        t, s, c = zip(*self._chunks)
+        return np.concatenate(t), np.concatenate(s), np.concatenate(c)
+
+    def finish(self, status: str, result=None, error: str | None = None) -> None:
+        self.status = status
+        self.error = error
+        if result is not None:
+            self.result = result
+            self.metrics = dict(result.metrics)
+            self.samples = len(result.t)
+            self._chunks = []  # the result holds the arrays now
+            if len(result.t):
+                self.t_now = float(result.t[-1])
+
+    def info(self) -> dict[str, Any]:
+        progress = 1.0 if self.finished else (min(1.0, self.t_now / self.duration) if self.duration else 0.0)
+        return {
+            "id": self.id, "controller": self.controller, "params": self.params, "robot": self.robot,
+            "color": self.color, "status": self.status, "progress": progress, "samples": self.samples,
+            "t": self.t_now, "metrics": engine.jsonable(self.metrics), "error": self.error,
+        }
+
+
+class _Cancelled(Exception):
+    pass
+
+
+# ------------------------------------------------------------------------------ session
+class Session:
+    """One user's lab: scenario (validated), field (solved off the event loop), runs, scene."""
+
+    def __init__(self, sid: str, scenario, manager: SessionManager):
+        self.id = sid
+        self.manager = manager
+        self.settings: ServerSettings = manager.settings
+        self.lock = threading.RLock()
+        self.cond = threading.Condition(self.lock)
+        self.scenario = scenario
+        self.revision = 0
+        self.field = None
+        self.field_revision = -1
+        self.field_error: str | None = None
+        self._solving = False
+        self.runs: OrderedDict[str, RunRecord] = OrderedDict()
+        self._run_seq = 0
+        self._cancel = threading.Event()
+        self._unpaused = threading.Event()
+        self._unpaused.set()
+        self.events = EventBus()
+        self.viser = None
+        self.scene = None
+        self.closed = False
+        self.created = self.last_seen = time.monotonic()
+
+    # -- bookkeeping ------------------------------------------------------------------
+    def touch(self) -> None:
+        self.last_seen = time.monotonic()
+
+    @property
+    def viser_port(self) -> int | None:
+        return self.viser.get_port() if self.viser is not None else None
+
+    def info(self) -> dict[str, Any]:
+        port = self.viser_port
+        host = self.settings.host
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+        return {
+            "id": self.id,
+            "viser_url": f"http://{shown}:{port}/" if port else None,
+            "viser_port": port,
+            "share_path": f"/?session={self.id}",
+            "revision": self.revision,
+            "scenario_name": self.scenario.name,
+        }
+
+    def _scene(self, method: str, *args, **kwargs) -> None:
+        """Call the scene, never letting a drawing problem reach the API or a worker."""
+        scene = self.scene
+        if scene is None or self.closed:
+            return
+        try:
+            getattr(scene, method)(*args, **kwargs)
+        except Exception:
+            log.exception("scene.%s failed in session %s", method, self.id)
+
+    # -- edits ------------------------------------------------------------------------
+    def validate(self, candidate) -> None:
+        """Raise (pydantic ValidationError / UserError) unless ``candidate`` may replace the layout."""
+        validate_scenario(candidate, self.settings)
+
+    def apply(self, candidate) -> int:
+        """Validate ``candidate`` and make it the session's scenario; returns the new revision.
+
+        On any validation error the exception propagates and the current layout is kept."""
+        self.validate(candidate)
+        with self.lock:
+            if self.closed:
+                raise SessionNotFound(self.id)
+            self.scenario = candidate
+            self.revision += 1
+            rev = self.revision
+        self.cancel_runs()
+        self.events.publish("scenario", revision=rev)
+        self.request_solve()
+        return rev
+
+    def apply_patch(self, patch: dict) -> int:
+        """Apply a partial edit ``{"start": [x, y]}``, ``{"goal": ...}``, ``{"obstacles": [...]}``
+        (what the scene's in-scene editing sends through ``on_edit``)."""
+        with self.lock:
+            data = self.scenario.model_dump()
+        data.update(patch)
+        return self.apply(type(self.scenario).model_validate(data))
+
+    def _on_scene_edit(self, patch: dict) -> None:
+        try:
+            self.apply_patch(dict(patch))
+        except Exception as exc:  # noqa: BLE001 - shown to the user, layout kept
+            msg = engine.error_message(exc)
+            self._scene("set_message", msg, "error")
+            self.events.publish("error", message=msg)
+            with self.lock:
+                scenario = self.scenario
+            self._scene("set_layout", scenario)  # snap the dragged marker back
+
+    # -- field ------------------------------------------------------------------------
+    def request_solve(self) -> None:
+        with self.lock:
+            if self._solving or self.closed:
+                return
+            self._solving = True
+        self.manager.executor.submit(self._solve_job)
+
+    def _solve_job(self) -> None:
+        try:
+            if self.settings.debounce_s:
+                time.sleep(self.settings.debounce_s)
+            while True:
+                with self.lock:
+                    if self.closed:
+                        return
+                    rev, scenario, warm = self.revision, self.scenario, self.field
+                self.events.publish("solving", revision=rev)
+                t0 = time.perf_counter()
+                try:
+                    field, error = engine.solve(scenario, warm=warm), None
+                except Exception as exc:
+                    field, error = None, engine.error_message(exc)
+                    if not isinstance(exc, (UserError, ValueError)):
+                        log.exception("solve failed in session %s", self.id)
+                wall = time.perf_counter() - t0
+                with self.lock:
+                    if self.revision != rev:
+                        continue  # a newer edit arrived while solving: solve that one
+                    if field is not None:
+                        self.field, self.field_error = field, None
+                    else:
+                        self.field_error = error
+                    self.field_revision = rev
+                    self.cond.notify_all()
+                self._scene("set_layout", scenario)
+                if field is not None:
+                    self._scene("set_field", field, scenario)
+                    self._scene("set_message", f"field solved in {wall * 1e3:.0f} ms", "info")
+                    self.events.publish("field", revision=rev, ok=True, wall_s=wall, stats=engine.field_json(field))
+                else:
+                    self._scene("set_message", error, "error")
+                    self.events.publish("field", revision=rev, ok=False, error=error)
+                with self.lock:
+                    if self.revision == rev or self.closed:
+                        return
+        finally:
+            with self.lock:
+                self._solving = False
+                self.cond.notify_all()
+            # an edit may have slipped in between the last check and clearing the flag
+            with self.lock:
+                stale = not self.closed and self.field_revision != self.revision
+            if stale:
+                self.request_solve()
+
+    def current_field(self, timeout: float = 120.0):
+        """``(revision, field)`` of the current scenario, waiting for the solve in flight (or
+        starting one); UserError with the solver's message when the layout cannot be solved."""
+        deadline = time.monotonic() + timeout
+        while True:
+            with self.cond:
+                if self.closed:
+                    raise SessionNotFound(self.id)
+                if self.field_revision == self.revision and not self._solving:
+                    if self.field_error is not None:
+                        raise UserError(self.field_error)
+                    return self.revision, self.field
+                if self._solving:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        raise CapacityError(f"the field solve did not finish within {timeout:g} s", 503)
+                    self.cond.wait(min(left, 0.5))
+                    continue
+            self.request_solve()
+
+    # -- runs -------------------------------------------------------------------------
+    def start_runs(self, request) -> list[RunRecord]:
+        """Start one run per requested controller (a comparison); returns their records.
+
+        Validates every controller and parameter first (UserError naming the bad one); then
+        cancels the comparison in flight, reserves simulation slots (CapacityError when a cap
+        is hit) and starts the threads."""
+        s = self.settings
+        if len(request.controllers) > s.max_controllers_per_run:
+            raise UserError(f"controllers: at most {s.max_controllers_per_run} per comparison")
+        if request.duration is not None and request.duration > s.max_run_duration_s:
+            raise UserError(f"duration: {request.duration:g} s exceeds this server's cap of {s.max_run_duration_s:g} s")
+        specs = [engine.check_controller(c.controller, c.params) for c in request.controllers]
+        _, field = self.current_field()
+        with self.lock:
+            scenario = self.scenario
+        for i, spec in enumerate(specs):
+            if spec["robot"] != scenario.robot.kind:
+                raise UserError(
+                    f"controllers[{i}]: {spec['name']} drives a {spec['robot']} robot but the scenario's robot is "
+                    f"{scenario.robot.kind!r} (change robot.kind or pick a {scenario.robot.kind} controller)")
+        self.cancel_runs(join=True)
+        n = len(specs)
+        self.manager.reserve_sims(self, n)
+        records = []
+        try:
+            with self.lock:
+                self._cancel = threading.Event()
+                self._unpaused.set()
+                cancel = self._cancel
+                for i, (choice, spec) in enumerate(zip(request.controllers, specs)):
+                    self._run_seq += 1
+                    rid = f"r{self._run_seq}"
+                    color = choice.color or PALETTE[i % len(PALETTE)]
+                    rec = RunRecord(rid, spec["name"], spec["params"], spec["robot"], color,
+                                    engine.default_duration(request.duration, s.max_run_duration_s))
+                    self.runs[rid] = rec
+                    records.append(rec)
+                self._trim_history()
+        except BaseException:
+            self.manager.release_sims(self, n)
+            raise
+        self._scene("clear_runs")
+        self._scene("begin_runs", [
+            {"id": r.id, "controller": r.controller, "color": r.color, "robot": r.robot} for r in records
+        ])
+        self.events.publish("runs", runs=[r.info() for r in records])
+        for rec in records:
+            rec.thread = threading.Thread(
+                target=self._run_job, args=(rec, scenario, field, request, cancel),
+                name=f"hpfviz-run-{self.id}-{rec.id}", daemon=True,
+            )
+            rec.thread.start()
+        return records
+
+    def _trim_history(self) -> None:
+        while len(self.runs) > self.settings.run_history:
+            oldest = next((k for k, r in self.runs.items() if r.finished), None)
+            if oldest is None:
+                break
+            del self.runs[oldest]
+
+    def _run_job(self, rec: RunRecord, scenario, field, request, cancel: threading.Event) -> None:
+        s = self.settings
+        period = 1.0 / s.stream_hz
+        wall0 = time.monotonic()
+        last_pub = 0.0
+
+        def on_chunk(t, states, controls, extra=None):
+            nonlocal last_pub
+            if cancel.is_set() or self.closed:
+                raise _Cancelled
+            if not self._unpaused.is_set():
+                while not self._unpaused.wait(0.1):
+                    if cancel.is_set() or self.closed:
+                        raise _Cancelled
+            if extra and "state_names" in extra:
+                rec.state_names, rec.control_names = extra["state_names"], extra["control_names"]
+            rec.add_chunk(t, states, controls)
+            self._scene("push_samples", rec.id, t, states, controls, extra)
+            if request.speed and len(t):  # pace: simulated time tracks wall time x speed
+                ahead = float(t[-1]) / request.speed - (time.monotonic() - wall0)
+                if ahead > 0:
+                    cancel.wait(ahead)
+            now = time.monotonic()
+            if now - last_pub >= period:
+                last_pub = now
+                self.events.publish("run", run=rec.info())
+
+        rec.status = "running"
+        try:
+            result = engine.run_streaming(
+                scenario, field, rec.controller, rec.params, duration=rec.duration, dt=request.dt,
+                max_samples=s.max_run_samples, chunk_s=period if request.speed else None, on_chunk=on_chunk,
+            )
+        except _Cancelled:
+            rec.finish("cancelled")
+        except Exception as exc:
+            if not isinstance(exc, (UserError, ValueError)):
+                log.exception("run %s failed in session %s", rec.id, self.id)
+            rec.finish("error", error=engine.error_message(exc))
+        else:
+            if cancel.is_set():
+                rec.finish("cancelled")
+            else:
+                rec.finish(result.status, result=result)
+        finally:
+            self.manager.release_sims(self, 1)
+        self._scene("finish_run", rec.id, rec.status, engine.jsonable(rec.metrics))
+        self.events.publish("run", run=rec.info())
+
+    def cancel_runs(self, join: bool = False, timeout: float = 5.0) -> None:
+        with self.lock:
+            self._cancel.set()
+            self._unpaused.set()
+            threads = [r.thread for r in self.runs.values() if r.thread is not None and not r.finished]
+        if join:
+            for th in threads:
+                if th is not threading.current_thread():
+                    th.join(timeout)
+
+    def set_paused(self, paused: bool) -> None:
+        (self._unpaused.clear if paused else self._unpaused.set)()
+        self.events.publish("paused", paused=paused)
+
+    @property
+    def paused(self) -> bool:
+        return not self._unpaused.is_set()
+
+    def clear_runs(self) -> None:
+        self.cancel_runs(join=True)
+        with self.lock:
+            self.runs = OrderedDict((k, r) for k, r in self.runs.items() if not r.finished)
+        self._scene("clear_runs")
+        self.events.publish("runs", runs=[])
+
+    def running(self) -> int:
+        with self.lock:
+            return sum(1 for r in self.runs.values() if not r.finished)
+
+    # -- lifecycle --------------------------------------------------------------------
+    def close(self) -> None:
+        with self.lock:
+            if self.closed:
+                return
+            self.closed = True
+            self.cond.notify_all()
+        self.cancel_runs(join=True, timeout=2.0)
+        self.events.close()
+        if self.viser is not None:
+            try:
+                self.viser.stop()
+            except Exception:
+                log.exception("stopping viser of session %s", self.id)
+        self.scene = None
+
+
+# ------------------------------------------------------------------------------ manager
+class SessionManager:
+    """All sessions of one server: creation under the cap, lookup, idle reaping, shutdown."""
+
+    def __init__(self, settings: ServerSettings, scene_factory: Callable | None = None):
+        self.settings = settings
+        self.scene_factory = scene_factory
+        self.executor = ThreadPoolExecutor(max_workers=2, thread_name_prefix="hpfviz-solve")
+        self._sessions: dict[str, Session] = {}
+        self._lock = threading.Lock()
+        self._sims_total = 0
+        self._sims: dict[str, int] = {}
+        self._stop = threading.Event()
+        self._reaper: threading.Thread | None = None
+
+    # -- sessions ---------------------------------------------------------------------
+    def create(self, scenario) -> Session:
+        """A new session on ``scenario`` (already validated); its viser server starts here."""
+        self.reap_idle()
+        with self._lock:
+            if len(self._sessions) >= self.settings.max_sessions:
+                raise CapacityError(
+                    f"the server already has {len(self._sessions)} sessions (max_sessions = "
+                    f"{self.settings.max_sessions}); close one or restart with a larger --max-sessions", 503)
+            sid = secrets.token_urlsafe(9)
+            session = Session(sid, scenario, self)
+            self._sessions[sid] = session  # reserve the slot before the (slower) viser start
+        try:
+            if self.settings.viser:
+                self._start_viser(session)
+            elif self.scene_factory is not None:  # a scene without a viser server (tests, headless)
+                self._attach_scene(session, self.scene_factory(None))
+        except BaseException:
+            with self._lock:
+                self._sessions.pop(sid, None)
+            session.close()
+            raise
+        session.request_solve()
+        return session
+
+    def create_checked(self, scenario) -> Session:
+        """:meth:`create` after validating ``scenario`` (caps, start/goal free and connected)."""
+        validate_scenario(scenario, self.settings)
+        return self.create(scenario)
+
+    def _start_viser(self, session: Session) -> None:
+        import viser
+
+        server = None
+        for port in self._viser_ports():
+            server = viser.ViserServer(host=self.settings.host, port=port, verbose=False)
+            if port == 0 or server.get_port() == port:
+                break
+            server.stop()  # viser moved on to another port: not ours to take
+            server = None
+        if server is None:
+            raise CapacityError(
+                f"no free viser port in {self.settings.viser_port}..{self.settings.viser_port + self.settings.max_sessions - 1}",
+                503)
+        server.gui.configure_theme(show_share_button=False)
+        session.viser = server
+        factory = self.scene_factory
+        if factory is None:
+            from .scene import LabScene
+
+            factory = lambda srv: LabScene(srv, max_arrows=self.settings.max_arrows)
+        self._attach_scene(session, factory(server))
+
+    @staticmethod
+    def _attach_scene(session: Session, scene) -> None:
+        session.scene = scene
+        try:
+            scene.on_edit = session._on_scene_edit
+        except AttributeError:
+            pass
+        session._scene("set_layout", session.scenario)
+
+    def _viser_ports(self):
+        base = self.settings.viser_port
+        if base == 0:
+            yield 0
+            return
+        with self._lock:
+            used = {s.viser_port for s in self._sessions.values() if s.viser is not None}
+        for port in range(base, min(65536, base + self.settings.max_sessions)):
+            if port not in used and port_free(self.settings.host, port):
+                yield port
+
+    def get(self, sid: str) -> Session:
+        with self._lock:
+            session = self._sessions.get(sid)
+        if session is None or session.closed:
+            raise SessionNotFound(sid)
+        session.touch()
+        return session
+
+    def delete(self, sid: str) -> None:
+        with self._lock:
+            session = self._sessions.pop(sid, None)
+        if session is None:
+            raise SessionNotFound(sid)
+        session.close()
+
+    def list(self) -> list[Session]:
+        with self._lock:
+            return list(self._sessions.values())
+
+    def reap_idle(self) -> list[str]:
+        """Close sessions unused for ``session_idle_s`` (an open event stream counts as use)."""
+        now = time.monotonic()
+        gone = []
+        for s in self.list():
+            if s.events.subscribers:
+                s.touch()
+            elif now - s.last_seen > self.settings.session_idle_s:
+                gone.append(s.id)
+        for sid in gone:
+            try:
+                self.delete(sid)
+                log.info("closed idle session %s", sid)
+            except SessionNotFound:
+                pass
+        return gone
+
+    # -- simulation slots -------------------------------------------------------------
+    def reserve_sims(self, session: Session, n: int) -> None:
+        s = self.settings
+        with self._lock:
+            mine = self._sims.get(session.id, 0)
+            if mine + n > s.max_sims_per_session:
+                raise CapacityError(
+                    f"this session may run {s.max_sims_per_session} simulations at once ({mine} running, {n} asked)")
+            if self._sims_total + n > s.max_sims_total:
+                raise CapacityError(
+                    f"the server runs {self._sims_total} simulations (max_sims_total = {s.max_sims_total}); try again shortly")
+            self._sims[session.id] = mine + n
+            self._sims_total += n
+
+    def release_sims(self, session: Session, n: int) -> None:
+        with self._lock:
+            self._sims[session.id] = max(0, self._sims.get(session.id, 0) - n)
+            if not self._sims[session.id]:
+                del self._sims[session.id]
+            self._sims_total = max(0, self._sims_total - n)
+
+    @property
+    def sims_running(self) -> int:
+        with self._lock:
+            return self._sims_total
+
+    # -- lifecycle --------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the idle reaper (checks every min(30 s, idle/4))."""
+        if self._reaper is not None:
+            return
+        period = max(0.05, min(30.0, self.settings.session_idle_s / 4))
+
+        def loop():
+            while not self._stop.wait(period):
+                try:
+                    self.reap_idle()
+                except Exception:
+                    log.exception("idle reaper")
+
+        self._reaper = threading.Thread(target=loop, name="hpfviz-reaper", daemon=True)
+        self._reaper.start()
+
+    def shutdown(self) -> None:
+        """Cancel every run, stop every viser server, free the ports."""
+        self._stop.set()
+        with self._lock:
+            sessions = list(self._sessions.values())
+            self._sessions.clear()
+        for s in sessions:
+            s.close()
+        self.executor.shutdown(wait=False, cancel_futures=True)
+
+
+def validate_scenario(scenario, settings: ServerSettings) -> None:
+    """The server's checks on a scenario before it is used: the interactive grid cap, then
+    :meth:`Scenario.check_layout` (start/goal outside obstacles, goal reachable)."""
+    grid = scenario.grid()
+    if grid.nx * grid.ny > settings.max_cells:
+        raise UserError(
+            f"world: grid {grid.nx}x{grid.ny} = {grid.nx * grid.ny} cells exceeds this server's cap of "
+            f"{settings.max_cells} cells (raise world.resolution)"
+        )
+    scenario.check_layout()
+
+
+def port_free(host: str, port: int) -> bool:
+    """True when ``host:port`` can be bound right now (TCP)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host, port))
+        except OSError:
+            return False
+    return True

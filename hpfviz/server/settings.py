@@ -1,0 +1,52 @@
+"""Server settings: every cap of the live lab in one pydantic-settings model.
+
+Each field can be set from an environment variable with the ``HPFVIZ_`` prefix (e.g.
+``HPFVIZ_MAX_SESSIONS=32``) or by ``hpfviz serve`` flags.  Nothing is read at import time:
+:func:`hpfviz.server.create_app` builds a :class:`ServerSettings` when it is not given one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from .. import limits
+
+#: The page's files (``web/`` beside the package in a source checkout).
+DEFAULT_WEB_DIR = Path(__file__).resolve().parents[2] / "web"
+
+
+class ServerSettings(BaseSettings):
+    """Where the lab listens and how much work one user (and all users) may cause."""
+
+    model_config = SettingsConfigDict(env_prefix="HPFVIZ_", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="Bind address of the API and of every viser server.")
+    port: int = Field(8000, ge=0, le=65535, description="Port of the FastAPI app (the page and /api).")
+    viser_port: int = Field(
+        0, ge=0, le=65535,
+        description="0: each session's viser server gets an OS-assigned port; N: ports N, N+1, ... "
+        "(one per session, at most max_sessions of them).",
+    )
+    scenario: str = Field("paper-room", description="Preset name or scenario file a new session opens on.")
+    max_sessions: int = Field(16, ge=1, le=1000, description="Live sessions (each owns one viser server).")
+    session_idle_s: float = Field(1800.0, gt=0, description="A session unused this long [s] is closed.")
+    max_sims_per_session: int = Field(4, ge=1, description="Concurrent simulations of one session.")
+    max_sims_total: int = Field(8, ge=1, description="Concurrent simulations of the whole server.")
+    max_controllers_per_run: int = Field(8, ge=1, description="Controllers in one comparison request.")
+    max_run_duration_s: float = Field(
+        300.0, gt=0, le=limits.MAX_DURATION_S, description="Longest simulated horizon of one lab run [s]."
+    )
+    max_run_samples: int = Field(20_000, ge=100, description="Samples kept per run (longer runs are decimated).")
+    run_history: int = Field(24, ge=1, description="Finished runs kept per session (oldest dropped).")
+    max_cells: int = Field(
+        min(limits.MAX_CELLS, 1024 * 1024), ge=4, description="Largest grid (nx * ny) an interactive session may use."
+    )
+    max_upload_bytes: int = Field(5 * 1024 * 1024, ge=1024, description="Largest request body / map upload [bytes].")
+    debounce_s: float = Field(0.03, ge=0, description="Edits closer than this [s] are solved once (the newest).")
+    stream_hz: float = Field(20.0, gt=0, le=200, description="Rate at which run samples go to the scene/page [1/s].")
+    max_arrows: int = Field(400, ge=1, description="Guidance arrows drawn in the viser scene.")
+    viser: bool = Field(True, description="Start a viser server per session (off: API only, no 3D scene).")
+    web_dir: Path = Field(DEFAULT_WEB_DIR, description="Directory holding the page (index.html, *.js, *.css).")

@@ -12,7 +12,6 @@ Kd k_theta (eq. 13 has Kp), so (15) beats (13) with the same coefficients when K
 
 from __future__ import annotations
 
-import numpy as np
 from pydantic import Field
 
 from .base import register
@@ -31,4 +30,4 @@ class DDDirection(DDTorqueController):
 
     def accel(self, state, ug):
         g, e, v, w = self.parts(state, ug)
-        return np.column_stack([self.p.Kp * g - self.p.Kd * v, -self.p.Kd * (w + self.p.k_theta * e)])
+        return self.stack(self.p.Kp * g - self.p.Kd * v, -self.p.Kd * (w + self.p.k_theta * e))

@@ -38,4 +38,4 @@ class DDJoint(DDTorqueController):
 
     def accel(self, state, ug):
         g, e, v, w = self.parts(state, ug)
-        return np.column_stack([self.p.Kp * g * np.cos(e) - self.p.Kd * v, -self.p.Kd * (w + self.p.k_theta * e)])
+        return self.stack(self.p.Kp * g * np.cos(e) - self.p.Kd * v, -self.p.Kd * (w + self.p.k_theta * e))

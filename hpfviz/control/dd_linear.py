@@ -10,6 +10,14 @@ rho_dot: eq. 14 defines it as sqrt(xdot² + ydot²) = |v|.  We use the *signed* 
 (equal to eq. 14 whenever v >= 0, which (13) and (15) keep from rest); with |v| the speed
 damping would push a reversing robot (eq. 16 commands reverse) further backwards.
 
+Stability on the road (NOTES section 4 field, centre line y_ref, speed v ≈ Kp |u_g| / Kd):
+linearised about the centre line the lateral loop is third order,
+``s³ + Kd s² + S s + S k v = 0`` with heading stiffness S = Kp for (13) and S = Kd k_theta for
+(15)/(16) (cos e ≈ 1 there); Routh-Hurwitz: stable iff **Kd > k v** for all three laws.  At
+Kd = k v the robot weaves for ever (a limit of stability, not a bug).  The defaults Kp = 1,
+Kd = 2 with the raw K = 2 give v = 1 m/s, i.e. Kd = 2 k v, and Kp < Kd k_theta so that (15)
+beats (13) (NOTES section 4).
+
 Units: with the raw scaling u_g is an acceleration [m/s²], Kp is dimensionless in the speed row
 and [1/s²] in the heading row (the paper's single gain), Kd [1/s].
 
@@ -28,8 +36,8 @@ from .base import Controller, ControllerParams, register
 
 
 class DDLinearParams(ControllerParams):
-    Kp: float = Field(0.5, gt=0, le=1e4, description="Guidance gain Kp (speed row [-], heading row [1/s^2]).")
-    Kd: float = Field(1.0, gt=0, le=1e4, description="Rate-feedback (damping) gain Kd [1/s].")
+    Kp: float = Field(1.0, gt=0, le=1e4, description="Guidance gain Kp (speed row [-], heading row [1/s^2]).")
+    Kd: float = Field(2.0, gt=0, le=1e4, description="Rate-feedback (damping) gain Kd [1/s].")
 
 
 class DDTorqueController(Controller):
@@ -57,6 +65,14 @@ class DDTorqueController(Controller):
         return self.accel(state, ug) @ self.robot_params.B_inv().T
 
     @staticmethod
+    def stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(N, 2) from two (N,) columns (cheaper than np.column_stack in the hot loop)."""
+        out = np.empty((len(a), 2))
+        out[:, 0] = a
+        out[:, 1] = b
+        return out
+
+    @staticmethod
     def parts(state: np.ndarray, ug: np.ndarray):
         """(|u_g| (N,), heading error e (N,) [rad], v (N,) [m/s], w (N,) [rad/s])."""
         return np.hypot(ug[:, 0], ug[:, 1]), heading_error(state[:, 2], ug), state[:, 3], state[:, 4]
@@ -70,4 +86,4 @@ class DDLinear(DDTorqueController):
 
     def accel(self, state, ug):
         g, e, v, w = self.parts(state, ug)
-        return np.column_stack([self.p.Kp * g - self.p.Kd * v, -self.p.Kp * e - self.p.Kd * w])
+        return self.stack(self.p.Kp * g - self.p.Kd * v, -self.p.Kp * e - self.p.Kd * w)

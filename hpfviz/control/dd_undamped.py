@@ -11,7 +11,6 @@ closed loop ``dv/dt = Kp |u_g| > 0`` (the speed grows without bound) and ``dw/dt
 
 from __future__ import annotations
 
-import numpy as np
 from pydantic import Field
 
 from .base import ControllerParams, register
@@ -31,4 +30,4 @@ class DDUndamped(DDTorqueController):
 
     def accel(self, state, ug):
         g, e, _, _ = self.parts(state, ug)
-        return np.column_stack([self.p.Kp * g, -self.p.Kp * self.p.k_theta * e])
+        return self.stack(self.p.Kp * g, -self.p.Kp * self.p.k_theta * e)

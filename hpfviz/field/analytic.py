@@ -25,6 +25,9 @@ import numpy as np
 
 REFERENCE_KINDS = ("constant", "step", "pulse", "square", "sine")
 
+ROAD_BAND_M = 0.02
+"""Settling band [m] of the road metrics (NOTES section 5: Ts on the road uses a 2 cm band)."""
+
 
 @dataclass(frozen=True)
 class Reference:
@@ -51,7 +54,9 @@ class Reference:
             raise ValueError("y_ref period must be > 0 and width >= 0")
 
     def __call__(self, t) -> np.ndarray:
-        """y_ref(t) [m], vectorised over t [s]."""
+        """y_ref(t) [m], vectorised over t [s] (a float for a scalar t)."""
+        if isinstance(t, (int, float)):
+            return float(self._scalar(float(t)))
         t = np.asarray(t, dtype=float)
         tau = t - self.t0
         if self.kind == "constant":
@@ -64,6 +69,20 @@ class Reference:
             off = np.where((tau >= 0) & (np.mod(tau, self.period) < 0.5 * self.period), 1.0, 0.0)
         else:  # sine
             off = np.where(tau >= 0, np.sin(2 * math.pi * tau / self.period), 0.0)
+        return self.y0 + self.amplitude * off
+
+    def _scalar(self, t: float) -> float:
+        tau = t - self.t0
+        if self.kind == "constant":
+            off = 0.0
+        elif self.kind == "step":
+            off = 1.0 if tau >= 0 else 0.0
+        elif self.kind == "pulse":
+            off = 1.0 if 0 <= tau < self.width else 0.0
+        elif self.kind == "square":
+            off = 1.0 if tau >= 0 and math.fmod(tau, self.period) < 0.5 * self.period else 0.0
+        else:
+            off = math.sin(2 * math.pi * tau / self.period) if tau >= 0 else 0.0
         return self.y0 + self.amplitude * off
 
     @property
@@ -140,6 +159,49 @@ class RoadField:
         x = xs + np.linspace(0.0, length, n)
         y = yc + (ys - yc) * np.exp(-self.k * (x - xs))
         return np.column_stack([x, y])
+
+    def lateral_error(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """y − y_ref(t) (T,) [m] for times t (T,) [s] and lateral positions y (T,) [m]."""
+        t = np.asarray(t, dtype=float)
+        return np.asarray(y, dtype=float) - np.asarray(self.y_ref(t), dtype=float) * np.ones_like(t)
+
+    def extra_metrics(self, result) -> dict:
+        """The road's own metrics (NOTES section 5, "overshoot on the road step"), merged into a
+        run's metrics by the simulator (the road has no goal, so the goal metrics are None).
+
+        ``road_step_m``            |y(0) − y_ref(0)|, the step the robot must correct [m]
+        ``road_overshoot``         largest excursion past the centre line, on the side opposite
+                                   the start, relative to the step: max(0, −s e(t)) / step,
+                                   s = sign e(0), e = y − y_ref(t); None when step = 0
+        ``road_settling_time_s``   last time |e| > ``ROAD_BAND_M`` = 2 cm; counts only if the run
+                                   ends inside the band, else None
+        ``road_final_error_m``     |e(T)|;  ``road_max_error_m`` max |e|
+        ``road_rms_error_m``       time-weighted RMS of e over the run
+        ``road_rms_error_late_m``  the same over the second half of the run (tracking, Fig. 20)
+        """
+        t = np.asarray(result.t, dtype=float)
+        e = self.lateral_error(t, np.asarray(result.states)[:, 1])
+        step = float(abs(e[0]))
+        s = np.sign(e[0])
+        over = float(max(0.0, np.max(-s * e)) / step) if step > 0 else None
+        outside = np.abs(e) > ROAD_BAND_M
+        settle = None if outside[-1] else (float(t[np.nonzero(outside)[0][-1]]) if outside.any() else 0.0)
+
+        def rms(mask):
+            if mask.sum() < 2:
+                return None
+            tt, ee = t[mask], e[mask]
+            return float(np.sqrt(np.trapezoid(ee**2, tt) / (tt[-1] - tt[0]))) if tt[-1] > tt[0] else None
+
+        return {
+            "road_step_m": step,
+            "road_overshoot": over,
+            "road_settling_time_s": settle,
+            "road_final_error_m": float(abs(e[-1])),
+            "road_max_error_m": float(np.max(np.abs(e))),
+            "road_rms_error_m": rms(np.ones_like(t, dtype=bool)),
+            "road_rms_error_late_m": rms(t >= 0.5 * t[-1]),
+        }
 
     def to_json(self) -> dict:
         ref = self.y_ref.to_json() if isinstance(self.y_ref, Reference) else {"kind": "callable"}

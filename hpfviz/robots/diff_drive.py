@@ -37,6 +37,7 @@ duck-typed (``scenario.robot.mass``, ``.wheel_radius``, ``.width``, ``.theta0``,
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -79,37 +80,49 @@ class DiffDriveParams:
         return self.mass * self.width**2 / 12.0
 
     def A(self) -> np.ndarray:
-        """(2, 2) eq. 9: (v [m/s], w [rad/s]) = A (omega_R, omega_L) [rad/s]."""
-        r, W = self.wheel_radius, self.width
-        return np.array([[r / 2, r / 2], [r / W, -r / W]])
+        """(2, 2) eq. 9: (v [m/s], w [rad/s]) = A (omega_R, omega_L) [rad/s].  (Read-only, cached.)"""
+        return _matrices(self)["A"]
 
     def A_inv(self) -> np.ndarray:
         """(2, 2) A^-1 = A^+ (eq. 10): omega_R = (v + w W/2)/r, omega_L = (v - w W/2)/r."""
-        r, W = self.wheel_radius, self.width
-        return np.array([[1 / r, W / (2 * r)], [1 / r, -W / (2 * r)]])
+        return _matrices(self)["A_inv"]
 
     def B(self) -> np.ndarray:
         """(2, 2) eq. 12: (dv/dt [m/s²], dw/dt [rad/s²]) = B (T_R, T_L) [N m]."""
-        M, r, W = self.mass, self.wheel_radius, self.width
-        if self.inertia == "paper":
-            return np.array([[1 / r, 1 / r], [-4 * r / W**3, 4 * r / W**3]]) / M
-        c = W / (2 * r * self.yaw_inertia)
-        return np.array([[1 / (M * r), 1 / (M * r)], [c, -c]])
+        return _matrices(self)["B"]
 
     def B_inv(self) -> np.ndarray:
         """(2, 2) B^-1 = B^+ (both rows of B are independent for r, W, M > 0)."""
-        return np.linalg.inv(self.B())
+        return _matrices(self)["B_inv"]
 
     def to_json(self) -> dict:
         return {"mass": self.mass, "wheel_radius": self.wheel_radius, "width": self.width, "inertia": self.inertia}
 
 
+@functools.lru_cache(maxsize=256)
+def _matrices(p: DiffDriveParams) -> dict[str, np.ndarray]:
+    M, r, W = p.mass, p.wheel_radius, p.width
+    A = np.array([[r / 2, r / 2], [r / W, -r / W]])
+    A_inv = np.array([[1 / r, W / (2 * r)], [1 / r, -W / (2 * r)]])
+    if p.inertia == "paper":
+        B = np.array([[1 / r, 1 / r], [-4 * r / W**3, 4 * r / W**3]]) / M
+    else:
+        c = W / (2 * r * p.yaw_inertia)
+        B = np.array([[1 / (M * r), 1 / (M * r)], [c, -c]])
+    out = {"A": A, "A_inv": A_inv, "B": B, "B_inv": np.linalg.inv(B)}
+    for a in out.values():
+        a.flags.writeable = False
+    return out
+
+
 # ----------------------------------------------------------------------------- numerics
 def wrap_angle(a) -> np.ndarray:
     """Angle(s) [rad] wrapped to (-pi, pi]."""
-    a = np.asarray(a, dtype=float)
-    w = np.mod(a + math.pi, 2 * math.pi) - math.pi
-    return np.where(w == -math.pi, math.pi, w)
+    w = np.mod(np.asarray(a, dtype=float) + math.pi, 2 * math.pi) - math.pi
+    if w.ndim == 0:
+        return np.float64(math.pi) if w == -math.pi else w
+    w[w == -math.pi] = math.pi
+    return w
 
 
 def heading_error(theta: np.ndarray, ug: np.ndarray) -> np.ndarray:
@@ -123,14 +136,22 @@ def kinematics(state: np.ndarray, wheel_speeds: np.ndarray, params: DiffDrivePar
     """d state/dt (N, 3) of eq. 8-9; state (N, 3) = (x, y, theta), wheel speeds (N, 2) [rad/s]."""
     vw = wheel_speeds @ params.A().T
     th = state[:, 2]
-    return np.column_stack([vw[:, 0] * np.cos(th), vw[:, 0] * np.sin(th), vw[:, 1]])
+    out = np.empty((len(state), 3))
+    out[:, 0] = vw[:, 0] * np.cos(th)
+    out[:, 1] = vw[:, 0] * np.sin(th)
+    out[:, 2] = vw[:, 1]
+    return out
 
 
 def dynamics(state: np.ndarray, torques: np.ndarray, params: DiffDriveParams) -> np.ndarray:
     """d state/dt (N, 5) of eq. 11-12; state (N, 5) = (x, y, theta, v, w), torques (N, 2) [N m]."""
-    acc = torques @ params.B().T
     th, v = state[:, 2], state[:, 3]
-    return np.column_stack([v * np.cos(th), v * np.sin(th), state[:, 4], acc[:, 0], acc[:, 1]])
+    out = np.empty((len(state), 5))
+    out[:, 0] = v * np.cos(th)
+    out[:, 1] = v * np.sin(th)
+    out[:, 2] = state[:, 4]
+    out[:, 3:5] = torques @ params.B().T
+    return out
 
 
 def _windows(slip) -> list[dict]:
@@ -222,4 +243,7 @@ class DDDynamic(_DiffDriveModel):
 
     def velocity(self, state: np.ndarray) -> np.ndarray:
         """(N, 2) [m/s] = v (cos theta, sin theta)."""
-        return state[:, 3:4] * np.column_stack([np.cos(state[:, 2]), np.sin(state[:, 2])])
+        out = np.empty((len(state), 2))
+        out[:, 0] = state[:, 3] * np.cos(state[:, 2])
+        out[:, 1] = state[:, 3] * np.sin(state[:, 2])
+        return out

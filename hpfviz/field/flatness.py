@@ -1,0 +1,143 @@
+"""Exponential flatness remedy: nested re-solves of the potential *relative to a reference*.
+
+The problem (NOTES §1).  In a dead end or a long side corridor of width w the harmonic
+potential approaches a constant like exp(-pi d / w): 40 widths in, the variation is ~1e-55 of
+the potential's range, far below double precision (1e-16).  The computed V is then constant
+to the last bit, |grad V| is 0 or round-off noise, and a controller has no usable direction.
+
+The remedy used here ("store the potential relative to a reference", applied recursively;
+an exact domain-decomposition identity, not an approximation):
+
+1. After the global solve, mark the cells whose face differences are all below
+   ``THETA * scale`` (not resolved to a safe relative accuracy).  Call their 4-connected set D.
+2. The true V restricted to D solves the *same* discrete Laplace problem on D with Dirichlet
+   data on the ring of resolved cells around it (plus the original walls).  Subtracting a
+   constant reference ``ref`` (the mean of that ring; the wall value 1 for Dirichlet walls,
+   so wall data stays exactly 0) leaves a problem whose data delta = V - ref is O(THETA)
+   and *representable*: solving it in floating point resolves delta to relative accuracy
+   eps, i.e. ~1e-6 x 1e-16 of the original scale.
+3. Recurse on the cells of D still unresolved relative to delta's scale, until every cell is
+   resolved (or the data are exactly constant: a truly flat, e.g. symmetric, region).
+
+Gradients are differences, so the reference cancels: the descent assembled from the levels is
+the descent of the *true* harmonic V, with its physical magnitude (e.g. 1e-55 /m; doubles
+reach 1e-308), and ``Field.potential`` stays the plain V.  Each level shrinks D by ~THETA in
+field scale, so 40 widths need ~10 levels of ever smaller sparse solves.
+
+Why this and not a log-space solve (Wray et al. 2016, v = ln(1 - u)): the log transform needs a
+quantity that decays to a fixed boundary value (Connolly's Dirichlet walls at 1).  In the
+paper's Neumann setting (eq. 1) walls are insulating and the dead-end potential tends to an
+unknown interior constant with sign-changing exponentially small modes, which a logarithm
+cannot resolve; the relative re-solve treats both boundary settings, and NAHPF conductances,
+with one exact mechanism and keeps the Neumann streamlines (no switch to another field).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .grid import Grid
+from .guidance import cell_descent, face_differences
+from .problem import Problem
+
+THETA = 1e-6
+"""Relative face difference below which a cell is re-solved at the next level."""
+
+MAX_LEVELS = 80
+
+
+def resolved_cells(W, region, cx, cy, wall_c, wall_value, scale) -> np.ndarray:
+    """Cells of ``region`` with a face difference ``>= THETA * scale`` (bool (ny, nx))."""
+    dx, dy = face_differences(W, region, cx, cy, wall_c, wall_value)
+    s = np.maximum.reduce([np.abs(dx[:, 1:]), np.abs(dx[:, :-1]), np.abs(dy[1:, :]), np.abs(dy[:-1, :])])
+    return region & (s >= THETA * scale)
+
+
+def _ring(D: np.ndarray, domain: np.ndarray) -> np.ndarray:
+    """Domain cells outside ``D`` that share a face with it."""
+    nb = np.zeros_like(D)
+    nb[1:, :] |= D[:-1, :]
+    nb[:-1, :] |= D[1:, :]
+    nb[:, 1:] |= D[:, :-1]
+    nb[:, :-1] |= D[:, 1:]
+    return nb & domain & ~D
+
+
+def relative_descent(prob: Problem, V: np.ndarray, g: np.ndarray, *, method: str = "direct"):
+    """Remedied descent ``(ny, nx, 2)`` [1/m] and the deepest nesting level used.
+
+    ``prob`` the solved problem, ``V (ny, nx)`` its solution, ``g`` the raw descent
+    (:func:`hpfviz.field.guidance.cell_descent`).  Cells already resolved keep ``g``.  Each
+    4-connected unresolved component gets its own reference and scale (a stack of sub-problems,
+    each solved exactly and independently)."""
+    from scipy import ndimage
+
+    from .engine import solve_problem
+
+    h = prob.grid.resolution
+    g = g.copy()
+    W0 = np.where(prob.domain, V, 0.0)
+    # stack items: (y0, x0, W, region, wall_value, fixed, scale, level); arrays cropped to a box
+    stack = [(0, 0, W0, prob.domain, prob.wall_value, prob.fixed & prob.domain, 1.0, 0)]
+    deepest = 0
+    while stack:
+        oy, ox, W, region, wall_value, fixed_all, scale, level = stack.pop()
+        if level >= MAX_LEVELS:
+            continue
+        by, bx = region.shape
+        cx = prob.cx[oy : oy + by, ox : ox + bx + 1]
+        cy = prob.cy[oy : oy + by + 1, ox : ox + bx]
+        ok = resolved_cells(W, region, cx, cy, prob.wall_c, wall_value, scale)
+        Dall = region & ~ok & ~fixed_all
+        if not Dall.any():
+            continue
+        labels, _ = ndimage.label(Dall)
+        for k, sl in enumerate(ndimage.find_objects(labels), start=1):
+            # the component's bounding box plus its ring of neighbours
+            y0, y1 = max(sl[0].start - 1, 0), min(sl[0].stop + 1, by)
+            x0, x1 = max(sl[1].start - 1, 0), min(sl[1].stop + 1, bx)
+            box = (slice(y0, y1), slice(x0, x1))
+            D = labels[box] == k
+            reg = region[box]
+            ring = _ring(D, reg)
+            if not ring.any():
+                continue
+            Wb = W[box]
+            ref = wall_value if prob.wall_c else float(np.mean(Wb[ring]))
+            data = Wb[ring] - ref
+            new_scale = float(np.max(np.abs(data))) if prob.wall_c else float(np.max(data) - np.min(data))
+            if not new_scale > 0:
+                continue  # exactly constant data: the field is truly flat here
+            sub_dom = D | ring
+            fixed = ring | (D & fixed_all[box])
+            values = np.where(fixed, Wb - ref, 0.0)
+            scx = cx[y0:y1, x0 : x1 + 1] * _faces(sub_dom, 0)
+            scy = cy[y0 : y1 + 1, x0:x1] * _faces(sub_dom, 1)
+            sub = Problem(
+                grid=Grid(nx=x1 - x0, ny=y1 - y0, resolution=h), domain=sub_dom, fixed=fixed, values=values,
+                cx=scx, cy=scy, wall_c=prob.wall_c, wall_value=wall_value - ref,
+            )
+            # Faces from ring cells to domain cells outside D | ring count as walls here; they
+            # only enter ring rows, which are fixed, so D's equations are exactly the original.
+            # A box edge that is not the grid edge only ever touches ring or non-domain cells.
+            n_d = int(D.sum())
+            delta, _ = solve_problem(sub, method=method if n_d < 200_000 else "amg", tol=1e-13)
+            delta = np.where(sub_dom, delta, 0.0)
+            gd = cell_descent(delta, sub_dom, scx, scy, h, sub.wall_c, sub.wall_value)
+            gy0, gx0 = oy + y0, ox + x0
+            gview = g[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0)]
+            gview[D] = gd[D]
+            deepest = max(deepest, level + 1)
+            stack.append((gy0, gx0, delta, sub_dom, sub.wall_value, fixed, new_scale, level + 1))
+    return g, deepest
+
+
+def _faces(mask: np.ndarray, axis: int) -> np.ndarray:
+    ny, nx = mask.shape
+    if axis == 0:
+        f = np.zeros((ny, nx + 1))
+        f[:, 1:-1] = mask[:, 1:] & mask[:, :-1]
+    else:
+        f = np.zeros((ny + 1, nx))
+        f[1:-1, :] = mask[1:, :] & mask[:-1, :]
+    return f

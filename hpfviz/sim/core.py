@@ -222,6 +222,15 @@ class Context:
             return np.min([s.signed_distance(points) for s in self.shapes], axis=0)
         return signed_clearance(points, self.shapes, self.width, self.height)
 
+    def clearance_grid(self) -> tuple[np.ndarray, float]:
+        """(lower bound of the shape clearance per cell (ny, nx) [m], cell size [m]) for the kernel;
+        cached on the context."""
+        if getattr(self, "_lb", None) is None:
+            from .kernels import clearance_bound
+
+            self._lb = (clearance_bound(self.shapes, self.field.grid), float(self.field.grid.resolution))
+        return self._lb
+
     def _clearance1(self, x: float, y: float) -> float:
         # scalar fast path of signed_clearance (same formulas); polygons use the vectorised code
         best = min(x, self.width - x, y, self.height - y)
@@ -459,7 +468,7 @@ def _simulate_compiled(ctx: Context, record_every: int = 1) -> SimResult:
     desc = ctx.sampler.d
     rk4_points(desc, ctx.sampler.h, np.array([CODES[ctx.controller.name]]), pack_params(ctx.controller)[None, :],
                np.array([1.0 / mass]), X, ctx.dt, n, goal, ctx.goal is not None,
-               np.array([ctx.eps or 0.0]), REST_SPEED_MPS, rects, circles, pv, po, ctx.width, ctx.height, 1, rec, *out)
+               np.array([ctx.eps or 0.0]), REST_SPEED_MPS, rects, circles, pv, po, ctx.width, ctx.height, *ctx.clearance_grid(), 1, rec, *out)
     code, t_end = int(out[0][0]), float(out[1][0])
     k = int(round(t_end / ctx.dt)) if code != 2 else int(math.ceil(t_end / ctx.dt - 1e-9))
     k = min(max(k, 0), n)

@@ -105,7 +105,13 @@ def _deriv(desc, h, code, p, minv, x, y, vx, vy, gxl, gyl, has_goal):
 @njit(cache=True)
 def clearance_point(x, y, rects, circles, pverts, poffs, width, height):
     """Signed clearance [m] of (x, y) to the obstacles and the outer walls (exact)."""
-    best = min(min(x, width - x), min(y, height - y))
+    return min(min(min(x, width - x), min(y, height - y)), shape_clearance(x, y, rects, circles, pverts, poffs))
+
+
+@njit(cache=True)
+def shape_clearance(x, y, rects, circles, pverts, poffs):
+    """Signed distance [m] of (x, y) to the nearest obstacle shape (exact; inf without shapes)."""
+    best = np.inf
     for k in range(rects.shape[0]):
         qx = abs(x - (rects[k, 0] + 0.5 * rects[k, 2])) - 0.5 * rects[k, 2]
         qy = abs(y - (rects[k, 1] + 0.5 * rects[k, 3])) - 0.5 * rects[k, 3]
@@ -134,9 +140,24 @@ def clearance_point(x, y, rects, circles, pverts, poffs, width, height):
     return best
 
 
+@njit(cache=True)
+def _clear_fast(x, y, bound, lb, hl, rects, circles, pverts, poffs, width, height):
+    """Exact clearance if it can be below ``bound``, else the wall distance (>= bound or exact).
+
+    ``lb (ny, nx)`` is a lower bound of the shape clearance over each cell (centre value minus
+    the half diagonal, the SDF being 1-Lipschitz), so shapes are evaluated only near them."""
+    cw = min(min(x, width - x), min(y, height - y))
+    ny, nx = lb.shape[0], lb.shape[1]
+    ix = min(max(int(math.floor(x / hl)), 0), nx - 1) if math.isfinite(x) else 0
+    iy = min(max(int(math.floor(y / hl)), 0), ny - 1) if math.isfinite(y) else 0
+    if lb[iy, ix] <= min(bound, cw):
+        return min(cw, shape_clearance(x, y, rects, circles, pverts, poffs)), True
+    return cw, False
+
+
 @njit(cache=True, parallel=True)
 def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, has_goal, eps, rest_speed,
-               rects, circles, pverts, poffs, width, height, record_every, rec,
+               rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
                status, t_end, last_out, min_clear, path_len):
     """Advance robots ``X (N, 4)`` in place by up to ``nsteps`` RK4 steps of ``dt`` [s].
 
@@ -156,6 +177,7 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, has_goal, eps,
             _, _, _, _, vx, vy = _deriv(desc, h, code, p, mi, x, y, vx, vy, gxl, gyl, has_goal)
         c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
         mc = c
+        cexact = True
         st = RUNNING
         t = 0.0
         lo = 0.0
@@ -181,9 +203,11 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, has_goal, eps,
                 nvx = vx + dt / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4)
                 nvy = vy + dt / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4)
             t1 = t + dt
-            cn = clearance_point(nx_, ny_, rects, circles, pverts, poffs, width, height)
+            cn, exact = _clear_fast(nx_, ny_, mc, lb, hl, rects, circles, pverts, poffs, width, height)
             finite = math.isfinite(nx_) and math.isfinite(ny_) and math.isfinite(nvx) and math.isfinite(nvy)
             if cn < 0.0 or not finite:
+                if not cexact:
+                    c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
                 s = c / (c - cn) if (finite and c > cn) else 1.0
                 t1 = t + s * dt
                 nx_ = x + s * (nx_ - x)
@@ -195,7 +219,7 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, has_goal, eps,
                 _, _, _, _, nvx, nvy = _deriv(desc, h, code, p, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
             pl += math.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
             mc = min(mc, cn)
-            x, y, vx, vy, c, t = nx_, ny_, nvx, nvy, cn, t1
+            x, y, vx, vy, c, cexact, t = nx_, ny_, nvx, nvy, cn, exact, t1
             k += 1
             if has_goal:
                 d = math.sqrt((x - gxl) ** 2 + (y - gyl) ** 2)
@@ -230,6 +254,20 @@ def pack_geometry(shapes) -> tuple:
     verts = np.concatenate(polys) if polys else np.zeros((0, 2))
     return (np.asarray(rects, dtype=float).reshape(-1, 4), np.asarray(circles, dtype=float).reshape(-1, 3),
             np.ascontiguousarray(verts, dtype=float), offs)
+
+
+def clearance_bound(shapes, grid) -> np.ndarray:
+    """Lower bound (ny, nx) [m] of the shape clearance over each cell: the exact signed distance
+    at the centre minus the half diagonal h/sqrt(2) (signed distances are 1-Lipschitz)."""
+    ny, nx, h = grid.ny, grid.nx, grid.resolution
+    if not shapes:
+        return np.full((ny, nx), np.inf)
+    xs = (np.arange(nx) + 0.5) * h
+    ys = (np.arange(ny) + 0.5) * h
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    d = np.min([s.signed_distance(pts) for s in shapes], axis=0)
+    return np.ascontiguousarray((d - h / math.sqrt(2.0)).reshape(ny, nx))
 
 
 def pack_params(controller) -> np.ndarray:

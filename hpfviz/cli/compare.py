@@ -1,0 +1,58 @@
+"""``hpfviz compare SCENARIO --controllers a,b,c [--param NAME.KEY=VALUE ...] [--csv]``.
+
+Runs every controller on the same field (solved once) and prints one row of metrics per run
+(a readable table, or CSV with every metric).  Inline parameters: ``--controllers
+nadf,linear-damping:B=0.2,linear-damping:B=1``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+
+from .simulate import _fmt, add_run_args, apply_params, parse_controller_specs, run_all
+
+TABLE = ("status", "duration_s", "settling_time_s", "collision_time_s", "min_clearance_m", "path_length_m",
+         "peak_control", "peak_control_excl", "control_effort", "chattering", "max_deviation_m")
+
+
+def register(sub) -> None:
+    from .export import add_target_args
+
+    p = sub.add_parser("compare", help="metrics table of several controllers on one scenario", description=__doc__)
+    add_target_args(p)
+    p.add_argument("--controllers", required=True, metavar="A,B[:KEY=VALUE],...", help="controllers to compare")
+    add_run_args(p)
+    p.add_argument("--csv", action="store_true", help="CSV with every metric instead of the table")
+    p.set_defaults(func=run)
+
+
+def _label(r) -> str:
+    from ..control import get_controller
+
+    defaults = get_controller(r.controller).Params().model_dump()
+    diff = {k: v for k, v in r.params.items() if defaults.get(k) != v}
+    return r.controller + ("" if not diff else " " + ",".join(f"{k}={v}" for k, v in diff.items()))
+
+
+def run(args) -> int:
+    from .export import target_from_args
+
+    runs = apply_params(parse_controller_specs([args.controllers]), args.param)
+    sc = target_from_args(args)
+    _, results = run_all(sc, runs, args.duration, args.dt, args.method)
+    if args.csv:
+        keys = list(results[0].metrics)
+        w = csv.writer(sys.stdout)
+        w.writerow(["controller", "params", "status", *keys])
+        for r in results:
+            w.writerow([r.controller, json.dumps(r.params), r.status,
+                        *("" if r.metrics[k] is None else r.metrics[k] for k in keys)])
+        return 0
+    rows = [[_label(r)] + [_fmt(r.status if k == "status" else r.metrics[k]) for k in TABLE] for r in results]
+    head = ["controller", *TABLE]
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
+    for line in [head, ["-" * w for w in widths], *rows]:
+        print("  ".join(str(x).rjust(w) if i else str(x).ljust(w) for i, (x, w) in enumerate(zip(line, widths))))
+    return 0

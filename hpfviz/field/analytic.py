@@ -137,10 +137,12 @@ class RoadField:
 
     def guidance(self, points: np.ndarray, t: float | None = None, unit: bool = False) -> np.ndarray:
         """−∇V (N, 2) [1/m] at ``points`` (N, 2) [m] and time t [s]; ``unit`` normalises each row."""
-        p = np.atleast_2d(np.asarray(points, dtype=float))
-        g = np.empty_like(p)
+        p = np.asarray(points, dtype=float)
+        if p.ndim == 1:
+            p = p[None, :]
+        g = np.empty((len(p), 2))
         g[:, 0] = self.U
-        g[:, 1] = -self.U * self.k * (p[:, 1] - self.centre(t))
+        g[:, 1] = (-self.U * self.k) * (p[:, 1] - self.centre(t))
         if unit:
             g /= np.hypot(g[:, 0], g[:, 1])[:, None]  # |g| >= U > 0 everywhere
         return g

@@ -37,9 +37,8 @@ duck-typed (``scenario.robot.mass``, ``.wheel_radius``, ``.width``, ``.theta0``,
 
 from __future__ import annotations
 
-import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -56,12 +55,14 @@ class DiffDriveParams:
     wheel_radius: float = 0.08
     width: float = 0.4
     inertia: str = "paper"
+    _mats: dict = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if not (self.mass > 0 and self.wheel_radius > 0 and self.width > 0):
             raise ValueError("diff-drive mass, wheel_radius and width must be > 0")
         if self.inertia not in INERTIA_MODELS:
             raise ValueError(f"inertia {self.inertia!r}; accepted: {', '.join(INERTIA_MODELS)}")
+        object.__setattr__(self, "_mats", _matrices(self))
 
     @classmethod
     def from_robot(cls, robot) -> DiffDriveParams:
@@ -81,25 +82,24 @@ class DiffDriveParams:
 
     def A(self) -> np.ndarray:
         """(2, 2) eq. 9: (v [m/s], w [rad/s]) = A (omega_R, omega_L) [rad/s].  (Read-only, cached.)"""
-        return _matrices(self)["A"]
+        return self._mats["A"]
 
     def A_inv(self) -> np.ndarray:
         """(2, 2) A^-1 = A^+ (eq. 10): omega_R = (v + w W/2)/r, omega_L = (v - w W/2)/r."""
-        return _matrices(self)["A_inv"]
+        return self._mats["A_inv"]
 
     def B(self) -> np.ndarray:
         """(2, 2) eq. 12: (dv/dt [m/s²], dw/dt [rad/s²]) = B (T_R, T_L) [N m]."""
-        return _matrices(self)["B"]
+        return self._mats["B"]
 
     def B_inv(self) -> np.ndarray:
         """(2, 2) B^-1 = B^+ (both rows of B are independent for r, W, M > 0)."""
-        return _matrices(self)["B_inv"]
+        return self._mats["B_inv"]
 
     def to_json(self) -> dict:
         return {"mass": self.mass, "wheel_radius": self.wheel_radius, "width": self.width, "inertia": self.inertia}
 
 
-@functools.lru_cache(maxsize=256)
 def _matrices(p: DiffDriveParams) -> dict[str, np.ndarray]:
     M, r, W = p.mass, p.wheel_radius, p.width
     A = np.array([[r / 2, r / 2], [r / W, -r / W]])

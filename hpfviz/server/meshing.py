@@ -135,3 +135,30 @@ def height_surface(
     a, b, c, d = a[good], b[good], c[good], d[good]
     faces = np.vstack([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.uint32)
     return verts, faces, stride
+
+
+def grid_lines(height: np.ndarray, resolution: float, stride: int, every: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Lines along x and y over a height grid: every ``every``-th row and column of the
+    downsampled vertex grid that :func:`height_surface` builds with ``stride``.
+
+    ``height`` (ny, nx) [m], NaN = hole (segments touching a hole are dropped).  Returns
+    ``(segments (N, 2, 3) float32 [m], endpoint heights (N, 2) [m])`` -- the heights let the
+    caller colour the lines like the heat map."""
+    sub = np.asarray(height, dtype=float)[::stride, ::stride]
+    my, mx = sub.shape
+    xs = (np.arange(mx) * stride + 0.5) * resolution
+    ys = (np.arange(my) * stride + 0.5) * resolution
+    X, Y = np.meshgrid(xs, ys)
+    P = np.stack([X, Y, sub], axis=-1)
+    segs = []
+    rows = np.arange(0, my, every)
+    cols = np.arange(0, mx, every)
+    if mx > 1:
+        segs.append(np.stack([P[rows, :-1], P[rows, 1:]], axis=-2).reshape(-1, 2, 3))
+    if my > 1:
+        segs.append(np.stack([P[:-1, cols], P[1:, cols]], axis=-2).reshape(-1, 2, 3))
+    if not segs:
+        return np.zeros((0, 2, 3), np.float32), np.zeros((0, 2))
+    s = np.concatenate(segs)
+    s = s[np.all(np.isfinite(s[..., 2]), axis=1)]
+    return s.astype(np.float32), s[..., 2].copy()

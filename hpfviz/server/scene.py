@@ -65,20 +65,24 @@ PLOTS = (  # key, title
     ("speed", "speed [m/s]"),
     ("energy", "energy [J/kg]"),
 )
-METRIC_COLUMNS = (  # metrics key, column header (first the ones the paper compares)
-    ("settling_time_s", "Ts [s]"),
-    ("collision_time_s", "t collide [s]"),
-    ("path_length_m", "path [m]"),
-    ("min_clearance_m", "clearance [m]"),
-    ("final_distance_m", "final dist [m]"),
+METRIC_ROWS = (  # metrics key (hpfviz.sim.METRIC_NAMES), row label; the paper's comparisons first
+    ("settling_time_s", "settling time Ts [s]"),
+    ("collision_time_s", "collision at [s]"),
+    ("path_length_m", "path length [m]"),
+    ("min_clearance_m", "min clearance [m]"),
+    ("final_distance_m", "final distance [m]"),
     ("overshoot", "overshoot"),
     ("peak_control", "peak |u|"),
-    ("peak_control_excl", "peak |u| (excl.)"),
-    ("control_effort", "effort"),
-    ("chattering", "chattering"),
-    ("max_deviation_m", "max dev [m]"),
+    ("peak_control_excl", "peak |u| (excl. 0.5 m)"),
+    ("control_effort", "effort ∫|u|² dt"),
+    ("chattering", "chattering (TV of u)"),
+    ("switches_per_s", "switches [1/s]"),
+    ("max_speed_mps", "max speed [m/s]"),
+    ("energy_max_rise", "max energy rise"),
+    ("max_deviation_m", "max deviation [m]"),
 )
-MAX_METRIC_COLUMNS = 10
+MAX_METRIC_ROWS = 16
+HIDDEN_METRICS = ("reached", "collided", "status", "steps", "energy_kind")
 
 
 # ----------------------------------------------------------------------------- pure helpers
@@ -321,21 +325,20 @@ class LabScene:
 
         @self.heatmap_check.on_update
         def _(event) -> None:
-            h = self._node("/field/heatmap")
-            if h is not None:
-                h.visible = bool(event.target.value)
+            self._apply_visibility()
 
         @self.scale_dropdown.on_update
         def _(event) -> None:
             with self._lock:
                 if self._field is not None:
+                    self._height = cm.normalise(self._potential_filled, self.scale_dropdown.value)
                     self._draw_heatmap(self._field)
+                    self._draw_surface()
+                    self._restyle_all()
 
         @self.arrows_check.on_update
         def _(event) -> None:
-            h = self._node("/field/arrows")
-            if h is not None:
-                h.visible = bool(event.target.value)
+            self._apply_visibility()
 
         @self.spacing_slider.on_update
         def _(event) -> None:
@@ -347,10 +350,7 @@ class LabScene:
         def _(event) -> None:
             if event.target.value:
                 self._start_streamlines()
-            else:
-                h = self._node("/field/streamlines")
-                if h is not None:
-                    h.visible = False
+            self._apply_visibility()
 
         @self.surface_slider.on_update
         def _(event) -> None:
@@ -361,6 +361,24 @@ class LabScene:
 
     def _node(self, name: str):
         return self.server.scene._handle_from_node_name.get(name)
+
+    def _layer_visible(self, name: str) -> bool:
+        """Whether a field layer should show: its checkbox, and the view (the floor layers hide
+        under the 3D surface, which carries the heat-map colours itself)."""
+        flat = self._mode == "2d"
+        return {
+            "/field/heatmap": bool(self.heatmap_check.value) and flat,
+            "/field/arrows": bool(self.arrows_check.value) and flat,
+            "/field/streamlines": bool(self.streamlines_check.value) and flat,
+            "/field/surface": not flat,
+            "/field/surface_grid": not flat,
+        }[name]
+
+    def _apply_visibility(self) -> None:
+        for name in ("/field/heatmap", "/field/arrows", "/field/streamlines", "/field/surface", "/field/surface_grid"):
+            h = self._node(name)
+            if h is not None:
+                h.visible = self._layer_visible(name)
 
     # ----------------------------------------------------------------------- layout
     @property
@@ -391,7 +409,8 @@ class LabScene:
                 p = [float(c) for c in getattr(scenario, key)]
                 h = self._markers.get(key)
                 if h is None or self._marker_radius != r:
-                    h = scene.add_icosphere(f"/layout/{key}", radius=r, color=color, position=(*p, self._marker_z(p)))
+                    h = scene.add_icosphere(f"/layout/{key}", radius=r, color=color, position=(*p, self._marker_z(p)),
+                                            cast_shadow=False)
                     self._attach_drag(h, key)
                     self._markers[key] = h
                 else:
@@ -425,7 +444,10 @@ class LabScene:
                     self._node(name).visible = False
             return
         v, f = meshing.merge_meshes([meshing.extrude(p, top) for p in polys])
-        scene.add_mesh_simple("/layout/obstacles", v, f, color=(70, 72, 84), flat_shading=True, side="double")
+        scene.add_mesh_simple(
+            "/layout/obstacles", v, f, color=(70, 72, 84), flat_shading=True, side="double",
+            opacity=0.75 if self._mode == "3d" else None, cast_shadow=False, receive_shadow=False,
+        )
         edges = np.concatenate([np.stack([p, np.roll(p, -1, axis=0)], axis=1) for p in polys])
         edges3 = np.concatenate([edges, np.full((len(edges), 2, 1), top * 1.01)], axis=2)
         scene.add_line_segments(
@@ -472,8 +494,6 @@ class LabScene:
         pot = np.asarray(field.potential, dtype=float)
         free = np.asarray(getattr(field, "free", np.isfinite(pot)), dtype=bool)
         filled = fill_nan_nearest(np.where(free, pot, np.nan))
-        lo, hi = float(filled.min()), float(filled.max())
-        height = (filled - lo) / (hi - lo) if hi > lo else np.zeros_like(filled)
         with self._lock:
             if self._scenario is not scenario:
                 self.set_layout(scenario)
@@ -481,7 +501,7 @@ class LabScene:
             new_grid = self._grid != (nx, ny, h)
             self._grid = (nx, ny, h)
             self._potential_filled = filled
-            self._height = height
+            self._height = cm.normalise(filled, self.scale_dropdown.value)
             if new_grid:
                 self.spacing_slider.max = max(2, max(nx, ny) // 4)
             self._draw_heatmap(field)
@@ -502,7 +522,8 @@ class LabScene:
         self.heatmap_rgb = rgb
         self.server.scene.add_image(
             "/field/heatmap", rgb, render_width=nx * h, render_height=ny * h, format="png",
-            position=(nx * h / 2, ny * h / 2, 0.0), visible=bool(self.heatmap_check.value),
+            cast_shadow=False, receive_shadow=False,
+            position=(nx * h / 2, ny * h / 2, 0.0), visible=self._layer_visible("/field/heatmap"),
         )
 
     def _draw_arrows(self, field) -> None:
@@ -526,7 +547,7 @@ class LabScene:
         self.server.scene.add_arrows(
             name, pts.astype(np.float32), np.full((len(a), 3), 250, np.uint8),
             shaft_radius=0.06 * length, head_radius=0.16 * length, head_length=0.35 * length,
-            visible=bool(self.arrows_check.value),
+            visible=self._layer_visible("/field/arrows"),
         )
 
     def _lift(self) -> float:
@@ -537,13 +558,25 @@ class LabScene:
             return
         nx, ny, h = self._grid
         free = np.asarray(getattr(self._field, "free", np.ones((ny, nx), bool)), dtype=bool)
-        hz = np.where(free, self._height * self._lift(), np.nan)
-        v, f, _ = meshing.height_surface(hz, h)
+        lift = self._lift()
+        hz = np.where(free, self._height * lift, np.nan)
+        v, f, stride = meshing.height_surface(hz, h)
         if len(f) == 0:
             return
+        show = self._mode == "3d"
         self.server.scene.add_mesh_simple(
-            "/field/surface", v, f, color=(120, 170, 230), side="double", visible=self._mode == "3d",
+            "/field/surface", v, f, color=(215, 218, 226), side="double", visible=show,
+            cast_shadow=False, receive_shadow=False,
         )
+        # a coloured wire grid on the surface: height reads as the heat map's colours
+        segs, zs = meshing.grid_lines(hz, h, stride, every=2)
+        if len(segs):
+            segs = segs.copy()
+            segs[..., 2] += 0.002 * self._L
+            cols = cm.viridis(zs / lift if lift > 0 else zs * 0)
+            self.server.scene.add_line_segments(
+                "/field/surface_grid", segs, cols, thickness=1.5, thickness_units="screen", visible=show,
+            )
 
     def _start_streamlines(self) -> None:
         with self._lock:
@@ -581,7 +614,7 @@ class LabScene:
                 cols = np.broadcast_to(np.array([255, 255, 255], np.uint8), (len(s2), 2, 3)).copy()
                 self.server.scene.add_line_segments(
                     "/field/streamlines", np.concatenate([s2, z], axis=2).astype(np.float32), cols,
-                    thickness=1.5, thickness_units="screen", visible=bool(self.streamlines_check.value),
+                    thickness=1.5, thickness_units="screen", visible=self._layer_visible("/field/streamlines"),
                 )
         except Exception as exc:  # never kill the server over a decoration
             log.exception("streamlines failed")
@@ -596,9 +629,7 @@ class LabScene:
         with self._lock:
             self._mode = mode
             self.view_button.label = "Top-down view" if mode == "3d" else "3D view"
-            s = self._node("/field/surface")
-            if s is not None:
-                s.visible = mode == "3d"
+            self._apply_visibility()
             if self._scenario is not None:
                 self._draw_obstacles()
                 for key, h in self._markers.items():
@@ -759,8 +790,8 @@ class LabScene:
         if not text:
             self.message_md.content = ""
             return
-        label = {"warning": "Warning: ", "error": "Error: "}.get(level, "")
-        self.message_md.content = f'<span style="color:{colour}">**{label}**{html.escape(str(text))}</span>'
+        label = {"warning": "<b>Warning:</b> ", "error": "<b>Error:</b> "}.get(level, "")
+        self.message_md.content = f'<span style="color:{colour}">{label}{html.escape(str(text))}</span>'
         self.message = (level, str(text))
 
     # --------------------------------------------------------------------- timeline
@@ -1047,30 +1078,40 @@ class LabScene:
             )
         self.legend_md.content = "  \n".join(lines)
 
-    def _metric_columns(self) -> list[tuple[str, str]]:
+    def _metric_rows(self) -> list[tuple[str, str]]:
         present: list[str] = []
         for rid in self._order:
             for k, v in (self._runs[rid].metrics or {}).items():
-                if k not in present and (v is None or isinstance(v, (int, float, bool, np.number, str))):
+                scalar = v is None or isinstance(v, (int, float, bool, np.number, str))
+                if k not in present and scalar and k not in HIDDEN_METRICS:
                     present.append(k)
-        known = [(k, lab) for k, lab in METRIC_COLUMNS if k in present]
-        other = [(k, k) for k in present if k not in dict(METRIC_COLUMNS) and k not in ("status", "reached", "collided")]
-        return (known + other)[:MAX_METRIC_COLUMNS]
+        known = [(k, lab) for k, lab in METRIC_ROWS if k in present]
+        other = [(k, k) for k in present if k not in dict(METRIC_ROWS)]
+        return (known + other)[:MAX_METRIC_ROWS]
 
     def _update_metrics(self) -> None:
+        """The metrics table: one column per run, one row per metric (a narrow panel fits a
+        few runs better than a few dozen metric columns).  HTML inside the markdown, since
+        viser's markdown renders raw HTML (and its GFM tables did not render in the panel)."""
         if not self._order:
             self.metrics_md.content = ""
             return
-        cols = self._metric_columns()
-        head = "| run | status | " + " | ".join(html.escape(lab) for _, lab in cols) + " |"
-        sep = "|---|---|" + "---|" * len(cols)
-        rows = [head, sep]
-        for rid in self._order:
-            r = self._runs[rid]
-            cells = [_fmt((r.metrics or {}).get(k)) if r.metrics is not None else "…" for k, _ in cols]
-            name = f'<span style="color:{cm.to_hex(r.color)}">&#9632;</span> {html.escape(r.controller)}'
-            rows.append(f"| {name} | {html.escape(r.status or 'running…')} | " + " | ".join(cells) + " |")
-        self.metrics_md.content = "**Metrics**\n\n" + "\n".join(rows)
+        runs = [self._runs[rid] for rid in self._order]
+        td = 'style="padding:1px 6px;text-align:right;border-bottom:1px solid #ddd"'
+        th = 'style="padding:1px 6px;text-align:left;border-bottom:1px solid #ddd"'
+        head = "".join(
+            f'<th {td}><span style="color:{cm.to_hex(r.color)}">&#9632;</span> {html.escape(r.controller)}</th>'
+            for r in runs
+        )
+        rows = [f"<tr><th {th}>metric</th>{head}</tr>",
+                f"<tr><td {th}>status</td>" + "".join(f"<td {td}>{html.escape(r.status or 'running…')}</td>"
+                                                      for r in runs) + "</tr>"]
+        for k, lab in self._metric_rows():
+            cells = "".join(f"<td {td}>{_fmt(r.metrics.get(k)) if r.metrics is not None else '…'}</td>" for r in runs)
+            rows.append(f"<tr><td {th}>{html.escape(lab)}</td>{cells}</tr>")
+        self.metrics_md.content = (
+            '<b>Metrics</b><table style="font-size:0.85em;border-collapse:collapse">' + "".join(rows) + "</table>"
+        )
 
     # ------------------------------------------------------------------ read-back (tests, S)
     def run_ids(self) -> list[str]:

@@ -399,13 +399,19 @@ def test_3d_view_lifts_robots_onto_the_surface(server, lab, empty):
     lab.set_view("3d")
     lab.flush()
     n = nodes(server)
-    assert n["/field/surface"].visible and lab.view_button.label == "Top-down view"
+    assert n["/field/surface"].visible and n["/field/surface_grid"].visible and lab.view_button.label == "Top-down view"
+    assert not n["/field/heatmap"].visible and not n["/field/arrows"].visible  # floor layers hide under the surface
+    g = n["/field/surface_grid"]
+    assert g.colors.shape == g.points.shape and g.points[..., 2].max() <= lab._lift() * 1.01 + 0.01
     z3 = n["/runs/0/robot"].position[2]
     assert z3 > z2 + 0.5 * lab._lift(), "the start is the top of the potential hill"
     assert server.initial_camera.fov > math.radians(30)
     lab.set_view("2d")
     lab.flush()
     assert not nodes(server)["/field/surface"].visible
+    assert nodes(server)["/field/heatmap"].visible and nodes(server)["/field/arrows"].visible
+    lab.arrows_check.value = False
+    assert not nodes(server)["/field/arrows"].visible
     assert nodes(server)["/runs/0/robot"].position[2] == pytest.approx(z2)
 
 

@@ -22,7 +22,7 @@ from .guidance import (
     unitize,
 )
 from .problem import Problem, build_problem
-from .solvers import SolveInfo, rel_residual, solve_linear
+from .solvers import SolveInfo, TerminalSolver, rel_residual, solve_linear
 
 
 @dataclass(eq=False)
@@ -195,7 +195,8 @@ def solve(
         )
     else:
         prob, s_cells, g_cells = build_problem(blocked, grid, start, goal, bc=bc, terminal_radius=r)
-        V, info = solve_problem(prob, method=method, tol=tol, warm=warm, progress=progress)
+        V, info = solve_problem(prob, method="direct_reuse" if method == "direct" else method, tol=tol, warm=warm,
+                                progress=progress)
     if flatness not in ("relative", "none"):
         raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
     g_raw = cell_descent(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
@@ -222,12 +223,15 @@ def solve(
         grid=grid, bc=bc, start=tuple(map(float, start)), goal=tuple(map(float, goal)), blocked=blocked,
         free=prob.domain.copy(), potential=V, descent=descent, info=info, stats=stats,
         start_cells=s_cells, goal_cells=g_cells, terminal_radius=r, regions=regions, problem=prob,
+        _cache={"terminal_solver": ts} if (ts := getattr(info, "_terminal_solver", None)) is not None else {},
     )
 
 
 def solve_problem(prob: Problem, *, method="amg", tol=1e-10, warm=None, progress=None, x0=None):
     """Solve one :class:`Problem`; returns ``(V (ny, nx), SolveInfo)``."""
     t0 = time.perf_counter()
+    if method == "direct" and warm is not None or method == "direct_reuse":
+        return _solve_terminal(prob, warm, t0)
     A, b, idx = prob.system()
     if x0 is None:
         x0 = _initial_guess(prob, idx, warm, "dirichlet" if prob.wall_c else "neumann")
@@ -240,6 +244,31 @@ def solve_problem(prob: Problem, *, method="amg", tol=1e-10, warm=None, progress
         unknowns=int(A.shape[0]),
     )
     return prob.assemble(x), info
+
+
+def _solve_terminal(prob: Problem, warm, t0):
+    """Direct solve through a :class:`TerminalSolver` (reused from ``warm`` when it fits)."""
+    ts = None
+    if warm is not None:
+        ts = warm._cache.get("terminal_solver")
+        if ts is not None and not ts.matches(prob.domain, prob.cx, prob.cy, prob.wall_c):
+            ts = None
+    reused = ts is not None
+    if ts is None:
+        ts = TerminalSolver(prob.domain, prob.cx, prob.cy, prob.wall_c, prob.wall_value).remember(prob.cx, prob.cy)
+    full = ts.solve(prob.fixed, prob.values)
+    V = np.full(prob.domain.shape, np.nan)
+    V[prob.domain] = full  # ts.idx numbers the domain in the same row-major order
+    V[prob.fixed & prob.domain] = prob.values[prob.fixed & prob.domain]
+    A, b, idx = prob.system()
+    x = V[idx >= 0]
+    info = SolveInfo(
+        method="direct", iterations=1, residual=rel_residual(A, b, x) if A.shape[0] else 0.0,
+        solve_s=time.perf_counter() - t0, warm_started=reused, setup_s=0.0 if reused else ts.setup_s,
+        unknowns=int(A.shape[0]), reused_factor=reused,
+    )
+    info._terminal_solver = ts
+    return V, info
 
 
 def solve_field(scenario, **options) -> Field:

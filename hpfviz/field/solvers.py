@@ -52,9 +52,16 @@ def _progress(progress, k: int, res: float) -> None:
         progress(k, res)
 
 
+def spd_lu(A):
+    """SuperLU of a symmetric positive definite matrix: minimum degree on A^T + A, symmetric
+    mode, no pivoting (about half the fill of COLAMD on these 5-point systems)."""
+    return spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                     options=dict(SymmetricMode=True))
+
+
 def solve_direct(A, b, x0=None, tol=1e-10, progress=None):
     t0 = time.perf_counter()
-    lu = spla.splu(sp.csc_matrix(A), permc_spec="COLAMD")
+    lu = spd_lu(A)
     setup = time.perf_counter() - t0
     x = lu.solve(b)
     return x, dict(iterations=1, setup_s=setup, factor=lu)
@@ -105,10 +112,17 @@ def jacobi_radius(A, D) -> float:
     if n < 400:
         lam = np.linalg.eigvalsh(S.toarray())
         return float(max(abs(1 - lam.min()), abs(1 - lam.max())))
-    try:
-        lam = spla.eigsh(S, k=1, which="SA", tol=1e-8, maxiter=20000, ncv=min(n - 1, 40))[0][0]
-    except spla.ArpackNoConvergence as exc:
-        lam = float(np.min(exc.eigenvalues)) if len(exc.eigenvalues) else 1e-6
+    # smallest eigenvalue of S by LOBPCG preconditioned with AMG (fast and accurate; plain
+    # Lanczos needs thousands of steps here because the low end of the spectrum is clustered)
+    import pyamg
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        ml = pyamg.smoothed_aggregation_solver(S.tocsr(), symmetry="hermitian", max_coarse=500)
+        rng = np.random.default_rng(0)
+        X = rng.random((n, 2))
+        vals, _ = spla.lobpcg(S, X, M=ml.aspreconditioner(), largest=False, tol=1e-9, maxiter=200)
+    lam = float(np.min(vals))
     return float(min(max(1.0 - lam, 0.0), 1.0 - 1e-14))
 
 
@@ -167,3 +181,74 @@ def solve_linear(method: str, A, b, x0=None, *, tol=1e-10, idx=None, progress=No
     from ..errors import UserError
 
     raise UserError(f"unknown solver {method!r}; choose one of {', '.join(METHODS)}")
+
+
+class TerminalSolver:
+    """Sparse LU of the *terminal-independent* matrix, reused when only the start/goal move.
+
+    NOTES §1b.  Neumann: the graph Laplacian L of the domain grounded at one cell r (row and
+    column r removed; nonsingular on a connected domain).  Dirichlet: the Laplacian with the
+    wall ghosts at V = 1 and every domain cell unknown.  For terminal cells T held at values
+    b_T, V solves ``L V = sum_k q_k e_k`` (+ the wall term) with unknown injected currents q:
+    ``V = V0 + W q (+ c)`` with ``W = L^-1 E_T`` (|T| triangular solves), and the small system
+    ``W_TT q (+ c 1) = b_T - V0_T`` (Neumann adds ``sum q = 0``).  Exact, no refactorisation:
+    dragging the goal costs |T| pairs of triangular solves instead of a new LU.
+    """
+
+    def __init__(self, domain: np.ndarray, cx: np.ndarray, cy: np.ndarray, wall_c: float, wall_value: float):
+        from .problem import Problem
+
+        t0 = time.perf_counter()
+        self.domain = domain.copy()
+        self.neumann = not wall_c
+        prob = Problem(grid=None, domain=domain, fixed=np.zeros_like(domain), values=np.zeros(domain.shape),
+                       cx=cx, cy=cy, wall_c=wall_c, wall_value=wall_value)
+        A, b0, idx = prob.system()
+        self.idx = idx
+        self.n = A.shape[0]
+        if self.neumann:
+            keep = np.arange(1, self.n)
+            self.ground = 0
+            self.lu = spd_lu(A[keep][:, keep])
+            self.v0 = np.zeros(self.n)
+        else:
+            self.lu = spd_lu(A)
+            self.v0 = self.lu.solve(b0)
+        self.setup_s = time.perf_counter() - t0
+
+    def matches(self, domain, cx, cy, wall_c) -> bool:
+        return self.neumann == (not wall_c) and self.domain.shape == domain.shape and bool(
+            np.array_equal(self.domain, domain)
+        ) and getattr(self, "_c", None) is not None and np.array_equal(self._c[0], cx) and np.array_equal(self._c[1], cy)
+
+    def remember(self, cx, cy) -> "TerminalSolver":
+        self._c = (cx.copy(), cy.copy())
+        return self
+
+    def _solve_cols(self, cols: np.ndarray) -> np.ndarray:
+        """``L^-1 e_k`` for unknown numbers ``cols`` -> (n, len(cols))."""
+        E = np.zeros((self.n, len(cols)))
+        E[cols, np.arange(len(cols))] = 1.0
+        if self.neumann:
+            out = np.zeros_like(E)
+            out[1:] = self.lu.solve(E[1:]) if len(cols) else E[1:]
+            return out
+        return self.lu.solve(E) if len(cols) else E
+
+    def solve(self, fixed: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Full-domain values ``(n,)`` in this solver's cell order for terminals ``fixed``."""
+        T = self.idx[fixed & self.domain]
+        bT = values[fixed & self.domain]
+        Wc = self._solve_cols(T)
+        WTT = Wc[T]
+        m = len(T)
+        if self.neumann:
+            K = np.zeros((m + 1, m + 1))
+            K[:m, :m] = WTT
+            K[:m, m] = 1.0
+            K[m, :m] = 1.0
+            rhs = np.concatenate([bT, [0.0]])
+            sol = np.linalg.solve(K, rhs)
+            return Wc @ sol[:m] + sol[m]
+        q = np.linalg.solve(WTT, bT - self.v0[T])
+        return self.v0 + Wc @ q

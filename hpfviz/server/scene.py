@@ -165,6 +165,17 @@ def _ffill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return values[idx]
 
 
+def _raw_gain(spec: dict) -> float | None:
+    """The raw guidance gain K [m^2/s^2] of a run spec (``"K"``, or ``params.K`` when the
+    scaling is raw), for the energy E = K V + |v|^2 / 2; None when unknown or unit scaling."""
+    if spec.get("K") is not None:
+        return float(spec["K"])
+    p = spec.get("params")
+    if isinstance(p, dict) and p.get("K") is not None and p.get("scaling", "raw") == "raw":
+        return float(p["K"])
+    return None
+
+
 def _fmt(v) -> str:
     if v is None:
         return "—"
@@ -188,6 +199,7 @@ class _Run:
     goal: np.ndarray  # (2,) [m]
     K: float | None
     control_names: tuple[str, str]
+    state_names: tuple[str, ...] = ()
     pending: list = dc_field(default_factory=list)
     t: np.ndarray = dc_field(default_factory=lambda: np.zeros(0))
     states: np.ndarray | None = None
@@ -250,6 +262,7 @@ class LabScene:
         self._speed = 1.0
         self._dirty = False
         self._plots: dict[str, Any] = {}
+        self._plots_stale = False
         self._plot_sig = None
         self._last_plot = 0.0
         self._last_tick = time.monotonic()
@@ -682,8 +695,10 @@ class LabScene:
 
     # ------------------------------------------------------------------------- runs
     def begin_runs(self, runs: list[dict]) -> None:
-        """Start a comparison: each run ``{"id", "controller", "color", "robot"}`` (optional
-        ``"K"`` raw gain [m^2/s^2] for the energy plot, ``"control_names"`` (2,), ``"goal"``).
+        """Start a comparison: each run ``{"id", "controller", "color", "robot"}`` (optional:
+        ``"K"`` raw gain [m^2/s^2] or ``"params"`` holding it, for the energy plot;
+        ``"control_names"`` (2,); ``"goal"`` (2,) [m]).  ``push_samples``' ``extra`` may also
+        carry ``state_names`` / ``control_names`` (the robot model's), which relabel the plots.
         Replaces any previous runs; creates markers, empty trajectories, legend and plots."""
         with self._lock:
             self.clear_runs()
@@ -699,7 +714,7 @@ class LabScene:
                 run = _Run(
                     id=rid, slot=slot, controller=str(spec.get("controller", rid)), color=col, robot=robot,
                     goal=np.asarray(spec.get("goal", goal), dtype=float),
-                    K=float(spec["K"]) if spec.get("K") is not None else None,
+                    K=_raw_gain(spec),
                     control_names=(str(names[0]), str(names[1])),
                 )
                 self._runs[rid] = run
@@ -750,6 +765,14 @@ class LabScene:
             run = self._runs.get(str(run_id))
             if run is None:
                 raise KeyError(f"unknown run {run_id!r}; begin_runs first")
+            names = (extra or {}).get("control_names")
+            if names is not None and len(names) >= 2 and tuple(map(str, names[:2])) != run.control_names:
+                run.control_names = (str(names[0]), str(names[1]))
+                self._plots_stale = True  # relabel the control plot
+                self._dirty = True
+            if (extra or {}).get("state_names") is not None:
+                run.state_names = tuple(map(str, extra["state_names"]))
+                run.derived = {}
             if len(t):
                 run.pending.append((t, states, controls, ex))
                 self._dirty = True
@@ -837,8 +860,15 @@ class LabScene:
         return float(max(ts)) if ts else 0.0
 
     # ------------------------------------------------------------------ flush ticker
+    def _server_alive(self) -> bool:
+        th = getattr(getattr(self.server, "_websock_server", None), "_server_thread", None)
+        return th is None or th.is_alive()
+
     def _tick_loop(self, period: float) -> None:
         while not self._stop.wait(period):
+            if not self._server_alive():  # the session stopped its viser server: nothing to draw into
+                self._stop.set()
+                break
             try:
                 self.flush()
             except Exception:  # keep ticking; a bad sample must not freeze the scene
@@ -852,6 +882,13 @@ class LabScene:
             if not self._dirty and not self._playing:
                 return
             self._dirty = False
+            if self._plots_stale:
+                self._plots_stale = False
+                for h in self._plots.values():
+                    h.remove()
+                self._plots.clear()
+                self._plot_sig = None
+                self._build_plots()
             for run in self._runs.values():
                 self._merge(run)
             tmax = self._tmax()
@@ -917,14 +954,19 @@ class LabScene:
             return
         s, t = run.states, run.t
         pos = s[:, :2]
-        if run.robot == "diff-drive" and s.shape[1] >= 3:
-            heading = s[:, 2]
-            if s.shape[1] >= 5:
-                speed = np.abs(s[:, 3])
+        col = {name: i for i, name in enumerate(run.state_names) if i < s.shape[1]}
+        if run.state_names and not {"x", "y"} - set(col):
+            pos = s[:, [col["x"], col["y"]]]
+        if "theta" in col or (not run.state_names and run.robot == "diff-drive" and s.shape[1] >= 3):
+            heading = s[:, col.get("theta", 2)]
+            if "v" in col or (not run.state_names and s.shape[1] >= 5):
+                speed = np.abs(s[:, col.get("v", 3)])
             else:
                 speed = self._fd_speed(pos, t)
         else:
-            if s.shape[1] >= 4:
+            if "vx" in col and "vy" in col:
+                vel = s[:, [col["vx"], col["vy"]]]
+            elif not run.state_names and s.shape[1] >= 4:
                 vel = s[:, 2:4]
             elif run.controls is not None and run.controls.shape[1] >= 2:
                 vel = run.controls[:, :2]  # point-kinematic: the control is the velocity

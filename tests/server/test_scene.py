@@ -464,3 +464,30 @@ def test_concurrent_pushes_with_ticker_running(server, empty):
             assert segs == 399
     finally:
         lab.close()
+
+
+def test_model_names_in_extra_relabel_plots_and_pick_state_columns(lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "d", "controller": "dd-joint", "color": None, "robot": "diff-drive",
+                     "params": {"K": 3.0, "scaling": "raw"}}])
+    assert lab._runs["d"].K == 3.0
+    names = {"state_names": ["x", "y", "theta", "v", "w"], "control_names": ["T_R", "T_L"]}
+    lab.push_samples("d", [0.0], [[2.0, 2.0, 0.3, 0.0, 0.0]], [[0.0, 0.0]], names)
+    t = np.linspace(0.1, 1.0, 10)
+    lab.push_samples("d", t, np.column_stack([2 + t, 2 + 0 * t, 0.3 + t, 0.25 + 0 * t, 0 * t]), np.ones((10, 2)))
+    lab.flush()
+    labels = [s["label"] for s in lab._plots["controls"].series]
+    assert labels[1:] == ["dd-joint T_R", "dd-joint T_L"]
+    data = lab.plot_data()
+    assert np.allclose(data["speed"][1][1:], 0.25)  # v is the state's 4th column
+    assert data["heading"][1][-1] == pytest.approx(1.3)
+
+
+def test_ticker_stops_with_its_server():
+    s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    lab = LabScene(s, flush_hz=50)
+    assert lab._ticker.is_alive()
+    s.stop()  # the session stops viser without calling lab.close()
+    lab._ticker.join(timeout=2.0)
+    assert not lab._ticker.is_alive()

@@ -491,3 +491,21 @@ def test_ticker_stops_with_its_server():
     s.stop()  # the session stops viser without calling lab.close()
     lab._ticker.join(timeout=2.0)
     assert not lab._ticker.is_alive()
+
+
+def test_dragging_the_goal_marker_moves_it_and_reports_on_drag_end(server, lab, empty):
+    from types import SimpleNamespace
+
+    sc, field = empty
+    lab.set_field(field, sc)
+    seen = []
+    lab.on_edit = seen.append
+    h = nodes(server)["/layout/goal"]
+    (entry,) = h._impl.drag_cb  # what viser calls when a browser drags the marker
+    entry.callback(SimpleNamespace(phase="start", end_position=None, target=h))
+    entry.callback(SimpleNamespace(phase="update", end_position=(6.0, 5.0, 0.3), target=h))
+    assert np.allclose(h.position[:2], [6.0, 5.0]) and seen == []  # moves live, reports only at the end
+    entry.callback(SimpleNamespace(phase="end", end_position=(12.0, -3.0, 0.3), target=h))
+    x, y = seen[-1]["goal"]
+    assert 0 < x < 10 and 0 < y < 10 and x > 9.9 and y < 0.1  # clamped into the world
+    assert list(seen[-1]) == ["goal"]

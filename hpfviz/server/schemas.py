@@ -8,11 +8,24 @@ the API needs around them live here.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from ..scenario import Scenario
+
+
+def _guard_map(data: Any) -> Any:
+    """Refuse a ``map`` naming a file the API may not read, before the map is read."""
+    if isinstance(data, dict) and isinstance(data.get("map"), dict) and "path" in data["map"]:
+        from .sessions import check_map_path
+
+        check_map_path(data["map"]["path"])
+    return data
+
+
+#: A scenario in an API body: the Scenario model itself, plus the map-path guard.
+ApiScenario = Annotated[Scenario, BeforeValidator(_guard_map)]
 
 
 class _Model(BaseModel):
@@ -23,7 +36,7 @@ class SessionCreate(_Model):
     """``POST /api/sessions``: open on a preset (or file name the server may read) or on a scenario."""
 
     preset: str | None = Field(None, description="Preset name; default: the server's --scenario.")
-    scenario: Scenario | None = Field(None, description="A full scenario (wins over preset).")
+    scenario: ApiScenario | None = Field(None, description="A full scenario (wins over preset).")
 
 
 class SessionInfo(_Model):

@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import logging
 import secrets
+import shutil
 import socket
+import tempfile
 import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -142,6 +145,7 @@ class Session:
         self.viser = None
         self.scene = None
         self.closed = False
+        self._upload_dir: Path | None = None
         self.created = self.last_seen = time.monotonic()
 
     # -- bookkeeping ------------------------------------------------------------------
@@ -177,8 +181,27 @@ class Session:
 
     # -- edits ------------------------------------------------------------------------
     def validate(self, candidate) -> None:
-        """Raise (pydantic ValidationError / UserError) unless ``candidate`` may replace the layout."""
+        """Raise (pydantic ValidationError / UserError) unless ``candidate`` may replace the layout.
+
+        A ``map`` may only name a file uploaded to this session (``POST .../map``) or the map
+        the session already uses: the API never reads other files of the server."""
+        ref = getattr(candidate, "map", None)
+        if ref is not None:
+            path = Path(ref.path).resolve()
+            current = getattr(self.scenario, "map", None)
+            same = current is not None and Path(current.path).resolve() == path
+            uploaded = self._upload_dir is not None and path.is_relative_to(self._upload_dir.resolve())
+            if not (same or uploaded):
+                raise UserError("map.path: only a map uploaded to this session (POST /api/sessions/{id}/map) may be used")
         validate_scenario(candidate, self.settings)
+
+    def upload_dir(self) -> Path:
+        """This session's private folder for uploaded maps (removed when the session closes)."""
+        with self.lock:
+            if self._upload_dir is None:
+                self._upload_dir = Path(tempfile.mkdtemp(prefix=f"hpfviz-{self.id}-"))
+                allow_map_path(self._upload_dir, directory=True)
+            return self._upload_dir
 
     def apply(self, candidate) -> int:
         """Validate ``candidate`` and make it the session's scenario; returns the new revision.
@@ -446,6 +469,8 @@ class Session:
             except Exception:
                 log.exception("stopping viser of session %s", self.id)
         self.scene = None
+        if self._upload_dir is not None:
+            shutil.rmtree(self._upload_dir, ignore_errors=True)
 
 
 # ------------------------------------------------------------------------------ manager
@@ -472,6 +497,9 @@ class SessionManager:
                 raise CapacityError(
                     f"the server already has {len(self._sessions)} sessions (max_sessions = "
                     f"{self.settings.max_sessions}); close one or restart with a larger --max-sessions", 503)
+            ref = getattr(scenario, "map", None)
+            if ref is not None:  # the server's own scenario (CLI --scenario) may use its map
+                allow_map_path(ref.path)
             sid = secrets.token_urlsafe(9)
             session = Session(sid, scenario, self)
             self._sessions[sid] = session  # reserve the slot before the (slower) viser start
@@ -624,6 +652,29 @@ class SessionManager:
         for s in sessions:
             s.close()
         self.executor.shutdown(wait=False, cancel_futures=True)
+
+
+# ------------------------------------------------------------------ map files the API may read
+_MAP_LOCK = threading.Lock()
+_MAP_DIRS: set[Path] = set()
+_MAP_FILES: set[Path] = set()
+
+
+def allow_map_path(path: str | Path, directory: bool = False) -> None:
+    """Let API bodies name this map file (or any file under this directory)."""
+    p = Path(path).expanduser().resolve()
+    with _MAP_LOCK:
+        (_MAP_DIRS if directory else _MAP_FILES).add(p)
+
+
+def check_map_path(path: str) -> None:
+    """ValueError unless API bodies may name ``path`` (uploads, the server's own scenarios):
+    the map is read while the body is validated, so this runs before that."""
+    p = Path(str(path)).expanduser().resolve()
+    with _MAP_LOCK:
+        ok = p in _MAP_FILES or any(p.is_relative_to(d) for d in _MAP_DIRS)
+    if not ok:
+        raise ValueError("only a map uploaded to this session (POST /api/sessions/{id}/map) may be used")
 
 
 def validate_scenario(scenario, settings: ServerSettings) -> None:

@@ -213,7 +213,8 @@ def test_run_lifecycle_two_controllers(client, session):
     assert np.hypot(*(states[-1, :2] - np.array(SMALL["goal"]))) < 0.1
     assert np.allclose(states[0, :2], SMALL["start"])
     csv = client.get(f"/api/sessions/{session}/runs/{kin['id']}/trajectory", params={"format": "csv"}).text
-    assert csv.splitlines()[0].lower().startswith(("t", "time"))
+    header, *rows = csv.splitlines()
+    assert header.startswith("controller,t_s,x,y") and len(rows) == len(t)
     scene = client.scenes[-1]
     names = scene.names()
     assert names.index("begin_runs") < names.index("push_samples") < max(i for i, n in enumerate(names) if n == "finish_run")
@@ -315,6 +316,46 @@ def test_exports(client, session):
     client.post(f"/api/sessions/{session}/runs", json={"controllers": [{"controller": "kinematic"}], "duration": 5})
     wait_runs(client, session)
     rows = client.get(f"/api/sessions/{session}/export/metrics", params={"format": "csv"}).text.splitlines()
-    assert len(rows) == 2 and rows[0].startswith("run,controller,status")
+    assert len(rows) == 2 and rows[0].startswith("controller,status")
     assert client.get(f"/api/sessions/{session}/export/trajectory").status_code == 200
     assert client.get(f"/api/sessions/{session}/export/nothing").status_code == 404
+
+
+# ---------------------------------------------------------------------------- map upload
+MAPS = __import__("pathlib").Path("/work/shared/maps")
+needs_maps = pytest.mark.skipif(not MAPS.is_dir(), reason="real map files (/work/shared/maps) not present")
+
+
+@needs_maps
+def test_map_upload_ros_and_movingai(client, session):
+    files = [("files", ("TenByTen.yaml", (MAPS / "TenByTen.yaml").read_bytes())),
+             ("files", ("TenByTen.pgm", (MAPS / "TenByTen.pgm").read_bytes()))]
+    r = client.post(f"/api/sessions/{session}/map", files=files)
+    assert r.status_code == 200, r.text
+    sc = r.json()["scenario"]
+    assert sc["world"]["width"] == 10.0 and sc["map"]["path"].endswith("TenByTen.yaml")
+    assert client.post(f"/api/sessions/{session}/solve").json()["field"]["grid"] == [10, 10]
+    m = (MAPS / "random-32-32-20.map").read_bytes()
+    r = client.post(f"/api/sessions/{session}/map", files=[("files", ("r.map", m))], data={"cell_size": "0.25"})
+    assert r.status_code == 200, r.text
+    assert r.json()["scenario"]["world"]["width"] == 8.0
+
+
+@needs_maps
+def test_broken_map_gets_422_and_keeps_the_layout(client, session):
+    before = scenario_of(client, session)
+    r = client.post(f"/api/sessions/{session}/map",
+                    files=[("files", ("invalid_image.yaml", (MAPS / "invalid_image.yaml").read_bytes()))])
+    assert r.status_code == 422 and "invalid" in r.json()["message"]
+    r = client.post(f"/api/sessions/{session}/map", files=[("files", ("x.map", b"type octile\nheight 2\nwidth 9\nmap\n..\n"))])
+    assert r.status_code == 422
+    r = client.post(f"/api/sessions/{session}/map", files=[("files", ("notes.txt", b"hello"))])
+    assert r.status_code == 422 and "not a map" in r.json()["message"]
+    assert scenario_of(client, session) == before
+
+
+def test_scenario_may_not_name_server_files(client, session):
+    d = copy.deepcopy(SMALL)
+    d["map"] = {"path": "/etc/hostname", "kind": "image", "cell_size": 0.2}
+    r = client.put(f"/api/sessions/{session}/scenario", json=d)
+    assert r.status_code == 422 and "uploaded" in r.json()["message"]

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, HTTPException, Request
 
-from ...scenario import preset_summaries
+from ...scenario import Scenario, load_scenario, preset_names, preset_summaries
 from .. import engine
 from ..schemas import ControllerInfo, PresetInfo
 from . import manager_of
@@ -36,3 +36,11 @@ def health(request: Request):
         "max_sims_per_session": s.max_sims_per_session, "max_upload_bytes": s.max_upload_bytes,
         "max_cells": s.max_cells, "max_run_duration_s": s.max_run_duration_s,
     }
+
+
+@router.get("/presets/{name}", response_model=Scenario)
+def preset(name: str):
+    """One preset as a scenario (the page's preset picker PUTs it into the session)."""
+    if name not in preset_names():
+        raise HTTPException(404, f"unknown preset {name!r}; presets: {', '.join(preset_names())}")
+    return load_scenario(name)

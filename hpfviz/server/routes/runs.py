@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import io
-
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
 
@@ -77,25 +75,19 @@ def get_run(request: Request, sid: str, run_id: str):
 def trajectory(request: Request, sid: str, run_id: str, format: str = Query("json", pattern="^(json|csv)$")):
     """The samples of one run: JSON ``{t, states, controls, state_names, control_names, ...}``
     or CSV (one row per sample: ``t`` [s], the state columns, the control columns)."""
-    rec = _run(session_of(request, sid), run_id)
+    s = session_of(request, sid)
+    rec = _run(s, run_id)
     t, states, controls = rec.arrays()
     res = rec.result
     state_names = list(res.state_names) if res is not None else rec.state_names
     control_names = list(res.control_names) if res is not None else rec.control_names
     if format == "csv":
-        if res is not None:
-            try:
-                from ...export import trajectory_csv  # the project's one CSV layout
-            except ImportError:
-                trajectory_csv = None
-            if trajectory_csv is not None:
-                return Response(trajectory_csv(res), media_type="text/csv", headers=_attachment(f"{rec.controller}-{rec.id}.csv"))
-        buf = io.StringIO()
-        buf.write(",".join(["t", *state_names, *control_names]) + "\n")
-        for i in range(len(t)):
-            row = [t[i], *states[i], *(controls[i] if len(controls) > i else [])]
-            buf.write(",".join(f"{v:.10g}" for v in row) + "\n")
-        return Response(buf.getvalue(), media_type="text/csv", headers=_attachment(f"{rec.controller}-{rec.id}.csv"))
+        from ...export import trajectory_text  # the project's one CSV layout
+
+        if res is None:
+            raise HTTPException(409, f"run {rec.id} is still {rec.status}: CSV is written when it finishes")
+        return Response(trajectory_text(res, goal=s.scenario.goal), media_type="text/csv",
+                        headers=_attachment(f"{rec.controller}-{rec.id}.csv"))
     return engine.jsonable({
         **rec.info(), "state_names": state_names, "control_names": control_names,
         "t": t, "states": states, "controls": controls,

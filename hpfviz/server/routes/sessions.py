@@ -14,7 +14,7 @@ from ...errors import UserError
 from ...scenario import Obstacle, Scenario, load_scenario, preset_names
 from .. import engine
 from ..events import CLOSED
-from ..schemas import EditResult, SessionCreate, SessionInfo, SolveResult
+from ..schemas import ApiScenario, EditResult, SessionCreate, SessionInfo, SolveResult
 from . import manager_of, session_of
 
 router = APIRouter(tags=["sessions"])
@@ -61,7 +61,7 @@ def get_scenario(request: Request, sid: str, response: Response):
 
 
 @router.put("/sessions/{sid}/scenario", response_model=EditResult)
-def put_scenario(request: Request, sid: str, scenario: Scenario):
+def put_scenario(request: Request, sid: str, scenario: ApiScenario):
     """Replace the scenario.  It is validated first (schema, caps, start/goal free and
     connected); on any error the reply is 422 naming the problem and the layout is kept."""
     s = session_of(request, sid)

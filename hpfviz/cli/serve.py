@@ -1,0 +1,67 @@
+"""``hpfviz serve``: the live lab -- the page and API (FastAPI/uvicorn) plus one viser scene per
+browser session, in one process.  Binds 127.0.0.1 unless ``--host`` says otherwise."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="start the live lab in the browser (FastAPI + viser)", description=__doc__)
+    p.add_argument("--host", default="127.0.0.1", help="bind address of the page, the API and every viser scene "
+                   "(default 127.0.0.1; 0.0.0.0 opens the lab to the network)")
+    p.add_argument("--port", type=int, default=8000, help="port of the page and the API (default 8000)")
+    p.add_argument("--viser-port", type=int, default=0, metavar="N",
+                   help="first port of the sessions' viser scenes: N, N+1, ... (default 0: ports chosen by the OS)")
+    p.add_argument("--scenario", default="paper-room", metavar="PRESET_OR_FILE",
+                   help="scenario a new session opens on (default paper-room)")
+    p.add_argument("--max-sessions", type=int, default=None, metavar="N",
+                   help="most browser sessions at once, each with its own viser scene (default 16)")
+    p.add_argument("--log-level", default="warning", choices=["critical", "error", "warning", "info", "debug"],
+                   help="uvicorn's log level (default warning)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import UserError
+    from ..scenario import load_scenario
+    from ..server.sessions import port_free, validate_scenario
+    from ..server.settings import ServerSettings
+
+    for name, port in (("--port", args.port), ("--viser-port", args.viser_port)):
+        if not 0 <= port <= 65535:
+            raise UserError(f"{name} {port} is not a TCP port (0-65535)")
+    if args.port == 0:
+        raise UserError("--port 0 is not allowed: the page needs a known port")
+    options = {"host": args.host, "port": args.port, "viser_port": args.viser_port, "scenario": args.scenario}
+    if args.max_sessions is not None:
+        if args.max_sessions < 1:
+            raise UserError(f"--max-sessions must be >= 1, got {args.max_sessions}")
+        options["max_sessions"] = args.max_sessions
+    settings = ServerSettings(**options)
+
+    # fail early, with one line, on what would otherwise fail in the first request
+    scenario = load_scenario(settings.scenario)
+    validate_scenario(scenario, settings)
+    if not port_free(settings.host, settings.port):
+        raise UserError(f"port {settings.port} on {settings.host} is already in use; choose another with --port")
+    if settings.viser_port and not port_free(settings.host, settings.viser_port):
+        raise UserError(f"viser port {settings.viser_port} on {settings.host} is already in use; "
+                        "choose another with --viser-port (or 0 for OS-chosen ports)")
+
+    import uvicorn
+
+    from ..server.app import create_app
+
+    app = create_app(settings)
+    shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::", "") else settings.host
+    print(f"hpfviz live lab: open http://{shown}:{settings.port}/  (scenario {scenario.name}; Ctrl-C to stop)",
+          flush=True)
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=args.log_level,
+                            timeout_graceful_shutdown=3)
+    server = uvicorn.Server(config)
+    try:
+        server.run()
+    except OSError as exc:  # lost a race for the port after the check
+        raise UserError(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror or exc}") from None
+    if not server.started:
+        raise UserError(f"the server did not start on {settings.host}:{settings.port} (see the log above)")
+    return 0

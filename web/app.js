@@ -1,0 +1,308 @@
+// The lab page: one session (id in ?session=ID or sessionStorage), the canvas editor, the
+// embedded viser scene of the session, controller picker and runs.  Plain JS, no build step.
+import { Editor, clone } from "./editor.js";
+
+const $ = (id) => document.getElementById(id);
+const params = new URLSearchParams(location.search);
+const viewOnly = params.get("mode") === "view";
+const state = {
+  sid: null, scenario: null, revision: -1, history: [], future: [], controllers: [],
+  runs: [], trajectories: {}, paused: false, pending: null, inflight: false, lastField: null,
+};
+window.hpfviz = state;   // for debugging and the browser tests
+
+// ------------------------------------------------------------------------------ API
+async function api(method, path, body, { raw = false } = {}) {
+  const opts = { method, headers: {} };
+  if (body instanceof FormData) opts.body = body;
+  else if (body !== undefined) { opts.body = JSON.stringify(body); opts.headers["Content-Type"] = "application/json"; }
+  const r = await fetch(`/api${path}`, opts);
+  if (!r.ok) {
+    let msg = `${r.status} ${r.statusText}`;
+    try { const j = await r.json(); msg = j.message || (typeof j.detail === "string" ? j.detail : JSON.stringify(j.detail)); } catch (_) {}
+    const err = new Error(msg); err.status = r.status; throw err;
+  }
+  if (raw) return r;
+  return r.status === 204 ? null : r.json();
+}
+const sess = (p = "") => `/sessions/${state.sid}${p}`;
+
+// --------------------------------------------------------------------- status, errors
+function showError(msg) { $("error-text").textContent = msg; $("error").hidden = false; }
+function clearError() { $("error").hidden = true; $("error-text").textContent = ""; }
+$("error-close").onclick = clearError;
+const status = { field: "", runs: "" };
+function setStatus(part, text) { status[part] = text; $("status").textContent = [status.field, status.runs].filter(Boolean).join("\n"); }
+
+// ---------------------------------------------------------------------------- session
+async function openSession() {
+  let sid = params.get("session") || sessionStorage.getItem("hpfviz-session");
+  let info = null;
+  if (sid) { try { info = await api("GET", `/sessions/${sid}`); } catch (_) { info = null; } }
+  if (!info) info = await api("POST", "/sessions", {});
+  state.sid = info.id;
+  sessionStorage.setItem("hpfviz-session", info.id);
+  if (params.get("session") !== info.id) { params.set("session", info.id); history.replaceState(null, "", `?${params}`); }
+  const share = `${location.origin}/?session=${info.id}`;
+  $("share").innerHTML = `share: <a href="${share}">${share}</a> · <a href="${share}&mode=view">view only</a>`;
+  $("save-link").href = `/api${sess("/export/scenario")}`;
+  if (info.viser_port) $("viser").src = `${location.protocol}//${location.hostname}:${info.viser_port}/`;
+  else $("viser").replaceWith(Object.assign(document.createElement("p"), { textContent: "3D scene disabled on this server." }));
+  await loadScenario();
+  listen();
+  refreshField();
+  refreshRuns();
+}
+
+async function loadScenario() {
+  const r = await api("GET", sess("/scenario"), undefined, { raw: true });
+  state.scenario = await r.json();
+  state.revision = +r.headers.get("X-Revision");
+  editor.setScenario(state.scenario);
+  renderControllers();
+}
+
+// -------------------------------------------------------------------------------- edits
+// Every edit is sent as the whole scenario (PUT); the server validates it and re-solves the
+// field (debounced, warm-started).  While dragging, edits are throttled; a rejected edit shows
+// the server's message and the editor snaps back to the last accepted layout.
+function onEdit(candidate, { final }) {
+  state.pending = { candidate, final };
+  if (!state.inflight) flush();
+}
+async function flush() {
+  const job = state.pending;
+  if (!job) return;
+  state.pending = null; state.inflight = true;
+  const before = state.scenario;
+  try {
+    const res = await api("PUT", sess("/scenario"), job.candidate);
+    state.scenario = res.scenario; state.revision = res.revision;
+    if (job.final) { state.history.push(before); state.future = []; if (state.history.length > 100) state.history.shift(); }
+    clearError();
+    setStatus("field", `field: solving revision ${res.revision}…`);
+  } catch (err) {
+    showError(err.message);
+    if (job.final && !state.pending) editor.setScenario(state.scenario);   // keep the accepted layout
+  } finally {
+    state.inflight = false;
+    if (state.pending) setTimeout(flush, 60); else if (job.final) editor.setScenario(state.scenario);
+  }
+}
+async function replaceScenario(sc, { recordHistory = true } = {}) {
+  try {
+    const before = state.scenario;
+    const res = await api("PUT", sess("/scenario"), sc);
+    if (recordHistory) { state.history.push(before); state.future = []; }
+    state.scenario = res.scenario; state.revision = res.revision;
+    editor.setScenario(state.scenario); clearError(); renderControllers();
+    return true;
+  } catch (err) { showError(err.message); return false; }
+}
+async function undo() {
+  if (!state.history.length) return;
+  const prev = state.history.pop(), cur = state.scenario;
+  if (await replaceScenario(prev, { recordHistory: false })) state.future.push(cur); else state.history.push(prev);
+}
+async function redo() {
+  if (!state.future.length) return;
+  const next = state.future.pop(), cur = state.scenario;
+  if (await replaceScenario(next, { recordHistory: false })) state.history.push(cur); else state.future.push(next);
+}
+
+// -------------------------------------------------------------------------------- field
+let fieldTimer = null;
+function refreshField() {
+  clearTimeout(fieldTimer);
+  fieldTimer = setTimeout(async () => {
+    try {
+      const f = await api("GET", sess("/field?size=96&arrows=22&wait=false"));
+      if (!f.ready) { if (f.error) setStatus("field", `field: ${f.error}`); return; }
+      state.lastField = f;
+      editor.setField(f);
+      const st = f.stats;
+      setStatus("field", `field rev ${f.revision}: ${st.grid[0]}×${st.grid[1]} cells, ${st.bc}, ${st.solver} ` +
+        `${(1e3 * st.solve_s).toFixed(0)} ms${st.warm_started ? " (warm)" : ""}, flat cells ${st.flat_cells}`);
+    } catch (err) { setStatus("field", `field: ${err.message}`); }
+  }, 30);
+}
+
+// --------------------------------------------------------------------------- events (SSE)
+function listen() {
+  const es = new EventSource(`/api${sess("/events")}`);
+  es.onmessage = (m) => {
+    const ev = JSON.parse(m.data);
+    if (ev.kind === "field") {
+      if (ev.ok) refreshField();
+      else { setStatus("field", `field: ${ev.error}`); showError(ev.error); }
+    } else if (ev.kind === "solving") setStatus("field", `field: solving revision ${ev.revision}…`);
+    else if (ev.kind === "scenario" && ev.revision > state.revision) loadScenario();   // edited elsewhere (shared link, viser)
+    else if (ev.kind === "run") updateRun(ev.run);
+    else if (ev.kind === "runs") { if (!ev.runs.length) { state.runs = []; state.trajectories = {}; } else ev.runs.forEach(updateRun); renderRuns(); }
+    else if (ev.kind === "paused") { state.paused = ev.paused; $("pause").textContent = ev.paused ? "Resume" : "Pause"; }
+    else if (ev.kind === "error") showError(ev.message);
+    else if (ev.kind === "closed") { showError("this session was closed on the server; reload the page for a new one"); es.close(); }
+  };
+  es.onerror = () => setStatus("runs", "event stream interrupted; reconnecting…");
+}
+
+// ---------------------------------------------------------------------------- controllers
+async function loadControllers() {
+  state.controllers = await api("GET", "/controllers");
+  renderControllers();
+}
+const DEFAULT_PICK = new Set(["nadf", "linear-damping", "dd-direction", "dd-joint"]);
+function renderControllers() {
+  if (!state.controllers.length || !state.scenario) return;
+  const robot = state.scenario.robot.kind, box = $("controllers");
+  const ticked = new Set([...box.querySelectorAll("input.pick:checked")].map((i) => i.value));
+  box.innerHTML = "";
+  for (const c of state.controllers.filter((c) => c.robot === robot)) {
+    const d = document.createElement("details"); d.className = "ctrl"; d.dataset.name = c.name;
+    const pick = ticked.size ? ticked.has(c.name) : DEFAULT_PICK.has(c.name);
+    d.innerHTML = `<summary><input type="checkbox" class="pick" value="${c.name}" ${pick ? "checked" : ""}> ` +
+      `<b>${c.name}</b> <span class="eq">${c.equation}</span></summary><div class="params"></div>`;
+    d.title = c.doc;
+    const grid = d.querySelector(".params");
+    for (const [name, s] of Object.entries(c.params_schema.properties || {})) {
+      const spec = (s.anyOf || [s]).find((x) => x.type !== "null") || s;
+      const label = document.createElement("label"); label.textContent = name; label.title = s.description || "";
+      let input;
+      if (spec.enum) {
+        input = document.createElement("select");
+        for (const v of spec.enum) input.add(new Option(v, v, false, v === s.default));
+      } else if (spec.type === "boolean") {
+        input = document.createElement("input"); input.type = "checkbox"; input.checked = !!s.default;
+      } else {
+        input = document.createElement("input"); input.type = "number"; input.step = "any";
+        if (s.default !== null && s.default !== undefined) input.value = s.default; else input.placeholder = "default";
+        const lo = spec.minimum ?? spec.exclusiveMinimum, hi = spec.maximum ?? spec.exclusiveMaximum;
+        if (lo !== undefined) input.min = lo; if (hi !== undefined) input.max = hi;
+        input.title = `${s.description || ""} range: ${lo ?? "-∞"} … ${hi ?? "∞"}`;
+      }
+      input.dataset.param = name; input.dataset.default = JSON.stringify(s.default ?? null);
+      grid.append(label, input);
+    }
+    box.append(d);
+  }
+}
+function chosenControllers() {
+  return [...$("controllers").querySelectorAll("details.ctrl")].filter((d) => d.querySelector("input.pick").checked).map((d) => {
+    const p = {};
+    for (const el of d.querySelectorAll("[data-param]")) {
+      const def = JSON.parse(el.dataset.default);
+      let v = el.type === "checkbox" ? el.checked : el.type === "number" ? (el.value === "" ? null : Number(el.value)) : el.value;
+      if (v !== def && !(v === null && def === null)) p[el.dataset.param] = v;
+    }
+    return { controller: d.dataset.name, params: p };
+  });
+}
+
+// ---------------------------------------------------------------------------------- runs
+async function run() {
+  const controllers = chosenControllers();
+  if (!controllers.length) { showError("tick at least one controller"); return; }
+  const speed = Number($("speed").value);
+  const body = { controllers, duration: Number($("duration").value) || null, speed: speed > 0 ? speed : null };
+  try {
+    state.runs = []; state.trajectories = {};
+    const res = await api("POST", sess("/runs"), body);
+    res.runs.forEach(updateRun); clearError();
+    state.paused = false; $("pause").textContent = "Pause";
+  } catch (err) { showError(err.message); }
+}
+function updateRun(r) {
+  const i = state.runs.findIndex((x) => x.id === r.id);
+  if (i >= 0) state.runs[i] = r; else state.runs.push(r);
+  renderRuns();
+  pollTrajectory(r);
+}
+const trajBusy = {};
+async function pollTrajectory(r) {
+  if (trajBusy[r.id]) return;
+  trajBusy[r.id] = true;
+  try {
+    const tr = await api("GET", sess(`/runs/${r.id}/trajectory`));
+    state.trajectories[r.id] = { color: r.color, points: tr.states.map((s) => [s[0], s[1]]) };
+    editor.setRuns(Object.values(state.trajectories));
+  } catch (_) { /* run dropped from the history */ } finally { setTimeout(() => { trajBusy[r.id] = false; }, 400); }
+}
+async function refreshRuns() {
+  try { const res = await api("GET", sess("/runs")); state.runs = res.runs; state.paused = res.paused; renderRuns(); res.runs.forEach(pollTrajectory); }
+  catch (err) { showError(err.message); }
+}
+const fmt = (v, d = 2) => (v === null || v === undefined || Number.isNaN(v) ? "–" : typeof v === "number" ? v.toFixed(d) : String(v));
+function renderRuns() {
+  const tb = $("runs").querySelector("tbody");
+  tb.innerHTML = "";
+  for (const r of state.runs) {
+    const m = r.metrics || {}, tr = document.createElement("tr");
+    tr.dataset.run = r.id; tr.dataset.status = r.status;
+    const st = r.status === "running" ? `running ${(100 * r.progress).toFixed(0)}%` : r.status;
+    tr.innerHTML = `<td><span class="swatch" style="background:${r.color}"></span></td><td>${r.controller}</td>` +
+      `<td title="${r.error || ""}">${st}</td><td>${fmt(m.settling_time_s, 1)}</td><td>${fmt(m.path_length_m, 1)}</td><td>${fmt(m.min_clearance_m)}</td>`;
+    tb.append(tr);
+  }
+  const running = state.runs.filter((r) => r.status === "running").length;
+  setStatus("runs", state.runs.length ? `runs: ${running} running, ${state.runs.length - running} finished` : "");
+}
+
+// ---------------------------------------------------------------------------------- wiring
+const editor = new Editor($("editor"), { onChange: onEdit });
+editor.readOnly = viewOnly;
+document.querySelectorAll("button.tool").forEach((b) => b.addEventListener("click", () => {
+  document.querySelectorAll("button.tool").forEach((x) => x.classList.toggle("active", x === b));
+  editor.setTool(b.dataset.tool);
+}));
+$("delete").onclick = () => editor.deleteSelected();
+$("undo").onclick = undo;
+$("redo").onclick = redo;
+$("snap").onchange = (e) => { editor.snap = e.target.checked; };
+$("show-field").onchange = (e) => { editor.showField = e.target.checked; editor.draw(); };
+document.addEventListener("keydown", (e) => {
+  if (e.target.tagName === "INPUT") return;
+  if ((e.ctrlKey || e.metaKey) && e.key === "z") { e.preventDefault(); e.shiftKey ? redo() : undo(); }
+  else if ((e.ctrlKey || e.metaKey) && e.key === "y") { e.preventDefault(); redo(); }
+});
+$("run").onclick = run;
+$("pause").onclick = async () => { try { const r = await api("POST", sess("/runs/pause"), { paused: !state.paused }); state.paused = r.paused; $("pause").textContent = r.paused ? "Resume" : "Pause"; } catch (err) { showError(err.message); } };
+$("reset").onclick = async () => { try { await api("DELETE", sess("/runs")); state.runs = []; state.trajectories = {}; editor.setRuns([]); renderRuns(); } catch (err) { showError(err.message); } };
+$("load-btn").onclick = () => $("load-file").click();
+$("load-file").onchange = async (e) => {
+  const f = e.target.files[0]; e.target.value = "";
+  if (!f) return;
+  let sc;
+  try { sc = JSON.parse(await f.text()); } catch (err) { showError(`${f.name}: not valid JSON (${err.message})`); return; }
+  await replaceScenario(sc);
+};
+$("map-btn").onclick = () => $("map-file").click();
+$("map-file").onchange = async (e) => {
+  const files = [...e.target.files]; e.target.value = "";
+  if (!files.length) return;
+  const fd = new FormData();
+  files.forEach((f) => fd.append("files", f, f.name));
+  try {
+    const before = state.scenario;
+    const res = await api("POST", sess("/map"), fd);
+    state.history.push(before); state.future = [];
+    state.scenario = res.scenario; state.revision = res.revision; editor.setScenario(res.scenario); clearError(); renderControllers();
+  } catch (err) { showError(err.message); }
+};
+$("preset").onchange = async (e) => {
+  if (!e.target.value) return;
+  try {
+    const sc = await (await fetch(`/api/presets/${e.target.value}`)).json();
+    await replaceScenario(sc);
+  } catch (err) { showError(err.message); }
+};
+if (viewOnly) document.querySelectorAll("#toolbar button, #load-btn, #map-btn, #preset").forEach((b) => { b.disabled = true; });
+
+(async () => {
+  try {
+    const presets = await api("GET", "/presets");
+    $("preset").add(new Option("—", ""));
+    for (const p of presets) $("preset").add(new Option(p.name, p.name));
+    await loadControllers();
+    await openSession();
+  } catch (err) { showError(`cannot start: ${err.message}`); }
+})();

@@ -50,8 +50,11 @@ def run(args) -> int:
             w.writerow([r.controller, json.dumps(r.params), r.status,
                         *("" if r.metrics[k] is None else r.metrics[k] for k in keys)])
         return 0
-    rows = [[_label(r)] + [_fmt(r.status if k == "status" else r.metrics[k]) for k in TABLE] for r in results]
-    head = ["controller", *TABLE]
+    # road field (engineer B): add its own metrics when present (RoadField.extra_metrics)
+    table = TABLE + tuple(k for k in ("road_overshoot", "road_settling_time_s", "road_rms_error_late_m")
+                          if k in results[0].metrics)
+    rows = [[_label(r)] + [_fmt(r.status if k == "status" else r.metrics[k]) for k in table] for r in results]
+    head = ["controller", *table]
     widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
     for line in [head, ["-" * w for w in widths], *rows]:
         print("  ".join(str(x).rjust(w) if i else str(x).ljust(w) for i, (x, w) in enumerate(zip(line, widths))))

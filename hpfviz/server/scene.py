@@ -225,6 +225,7 @@ class LabScene:
     ``chunk_segments``: K, trajectory segments per line-segments node (each frame re-sends at
     most one chunk per run).  ``plot_points``: samples per uPlot series (resampled).
     ``max_samples``: per-run history cap (older samples are thinned 2:1 beyond it).
+    ``dock_panel``: dock viser's control panel on the right so it never covers the scene.
     ``on_edit``: called as ``on_edit({"start": [x, y]})`` / ``on_edit({"goal": [x, y]})`` when a
     marker drag ends (from a viser worker thread)."""
 
@@ -239,6 +240,7 @@ class LabScene:
         plot_hz: float = 4.0,
         max_samples: int = 100_000,
         streamline_seeds: int = 12,
+        dock_panel: bool = True,
     ):
         self.server = server
         self.max_arrows = int(max_arrows)
@@ -277,6 +279,17 @@ class LabScene:
         self.streamline_count = 0
 
         self._build_gui()
+        if dock_panel:
+            try:
+                server.gui.main_panel.dock_right()
+            except AttributeError:  # pragma: no cover - older viser
+                pass
+
+        @server.on_client_connect
+        def _(client) -> None:  # fit the view to this client's canvas
+            with self._lock:
+                self._camera_to(client)
+
         self._stop = threading.Event()
         self._ticker = None
         if flush_hz > 0:
@@ -655,14 +668,18 @@ class LabScene:
     def view(self) -> str:
         return self._mode
 
-    def camera_pose(self) -> dict:
-        """The camera pose of the current view: ``position``, ``look_at`` (3,) [m], ``fov`` [rad]."""
+    def camera_pose(self, aspect: float = 1.3) -> dict:
+        """The camera pose of the current view for a canvas of ``aspect`` = width / height:
+        ``position``, ``look_at`` (3,) [m], ``fov`` [rad] (vertical).  2D: straight down from
+        high above with a narrow field of view (viser has no orthographic camera), the whole
+        world in view with a 10 % margin; the tiny -y offset fixes which way is up on screen."""
         W, H = self._world
         L = self._L
         cx, cy = W / 2, H / 2
         if self._mode == "2d":
             fov = math.radians(22.0)
-            d = 0.6 * L / math.tan(fov / 2)
+            half = 0.55 * max(H, W / max(aspect, 0.2))
+            d = half / math.tan(fov / 2)
             return {"position": (cx, cy - 1e-3 * d, d), "look_at": (cx, cy, 0.0), "fov": fov}
         fov = math.radians(45.0)
         return {"position": (cx, cy - 1.25 * L, 1.0 * L), "look_at": (cx, cy, 0.15 * L), "fov": fov}
@@ -676,13 +693,21 @@ class LabScene:
         ic.look_at = pose["look_at"]
         ic.up = (0.0, 0.0, 1.0)
         for client in list(self.server.get_clients().values()):
-            try:
-                client.camera.fov = pose["fov"]
-                client.camera.position = pose["position"]  # moves look_at too: set it after
-                client.camera.look_at = pose["look_at"]
-                client.camera.up_direction = (0.0, 0.0, 1.0)
-            except Exception:  # a client leaving mid-update
-                log.debug("camera update failed", exc_info=True)
+            self._camera_to(client)
+
+    def _camera_to(self, client) -> None:
+        try:
+            aspect = float(client.camera.aspect) or 1.3
+        except Exception:  # noqa: BLE001 - no camera report yet
+            aspect = 1.3
+        pose = self.camera_pose(aspect if math.isfinite(aspect) and aspect > 0 else 1.3)
+        try:
+            client.camera.fov = pose["fov"]
+            client.camera.position = pose["position"]  # moves look_at too: set it after
+            client.camera.look_at = pose["look_at"]
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+        except Exception:  # a client leaving mid-update
+            log.debug("camera update failed", exc_info=True)
 
     def _z_at(self, pts: np.ndarray, offset: float) -> np.ndarray:
         """Heights (N,) [m] of world points (N, 2): on the surface in 3D, ``offset`` above z=0 in 2D."""

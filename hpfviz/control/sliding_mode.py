@@ -8,6 +8,9 @@ scaled guidance into a reference velocity).  Control, per component::
 
 The relay law on the raw field chatters (≈1000 switches/s at dt = 1 ms) with large peak force;
 the boundary-layer law trades that for a tracking error of order phi.
+
+Defaults (λ = 10 s, U0 = 8 N) are tuned on ``paper-room`` at K = 2 m²/s² to settle about as
+fast as NADF with Bd = 2.5 (27 s vs 29 s), which takes a peak force ~9x NADF's (Fig. 9-10).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from .base import Controller, ControllerParams, register
 
 class SlidingModeParams(ControllerParams):
     lam: float = Field(10.0, gt=0, le=1e6, description="Surface gain λ [s]: v_ref = λ u_g.")
-    U0: float = Field(2.0, gt=0, le=1e6, description="Switching gain U0 [N] (force magnitude per axis).")
+    U0: float = Field(8.0, gt=0, le=1e6, description="Switching gain U0 [N] (force magnitude per axis).")
     phi: float = Field(0.0, ge=0, le=1e3, description="Boundary-layer width φ [m/s]; 0 = pure relay.")
 
 

@@ -253,18 +253,29 @@ class Context:
         v = self.model.velocity(state)
         return dstate[:, 0:2] if v is None else v
 
-    def energy(self, states: np.ndarray, velocities: np.ndarray) -> tuple[np.ndarray | None, str | None]:
-        """E series (T,) [J] and its kind (see :mod:`hpfviz.sim.metrics`)."""
+    def energy(self, t: np.ndarray, states: np.ndarray, velocities: np.ndarray):
+        """Energy series of a point robot (see :mod:`hpfviz.sim.metrics`); None for other models.
+
+        Returns ``(E (T,), kind, E_work (T,))`` [J]: E = K·V(x) + ½ m |ẋ|² with V sampled from
+        the field (raw scaling; kinetic only in the unit scaling), and the work form
+        E_work = E(0) − ∫ u_gᵀẋ dt + ½ m |ẋ|² − ½ m |ẋ(0)|² (trapezoid over the samples), whose
+        rate is exactly ẋᵀu_d, so its rises measure integration error only."""
+        if self.controller.model not in ("point-kinematic", "point-dynamic") or len(t) == 0:
+            return None, None, None
         mass = float(getattr(getattr(self.model, "params", None), "mass", 1.0))
         kin = 0.5 * mass * (velocities**2).sum(axis=1)
         if self.controller.model == "point-kinematic":
             kin = np.zeros(len(states))  # massless: the velocity is commanded, not stored
         p = self.controller.p
+        E, kind = kin, "kinetic"
         if p.scaling == "raw":
             V = sample_potential(self.field, states[:, 0:2])
-            if V is not None:
-                return p.K * V + kin, "K*V + kinetic"
-        return kin, "kinetic"
+            if V is not None and np.all(np.isfinite(V)):
+                E, kind = p.K * V + kin, "K*V + kinetic"
+        ug = scaled_guidance(self.field, states[:, 0:2], None, p, self.goal)
+        pw = np.einsum("ij,ij->i", ug, velocities)
+        work = np.concatenate([[0.0], np.cumsum(0.5 * (pw[1:] + pw[:-1]) * np.diff(t))])
+        return E, kind, E[0] - work + kin - kin[0]
 
 
 def rk4_step(ctx: Context, t: float, x: np.ndarray, dt: float, first=None):
@@ -404,12 +415,12 @@ def kinematic_path(field, start) -> np.ndarray | None:
 
 
 def _assemble(ctx: Context, t, xs, us, vs, cs, status, events, collision_time, method, record_every=1) -> SimResult:
-    energy, kind = ctx.energy(xs, vs)
+    energy, kind, energy_work = ctx.energy(t, xs, vs)
     deviation = None
     if ctx.goal is not None:
         deviation = max_deviation(xs[:, 0:2], kinematic_path(ctx.field, ctx.start))
     metrics = compute_metrics(t, xs[:, 0:2], vs, us, cs, ctx.start, ctx.goal, status, collision_time, energy, kind,
-                              deviation)
+                              deviation, energy_work)
     keep = slice(None)
     if record_every > 1 and len(t) > 2:
         idx = np.arange(0, len(t), record_every)
@@ -420,7 +431,8 @@ def _assemble(ctx: Context, t, xs, us, vs, cs, status, events, collision_time, m
                     controller=ctx.controller.name, params=ctx.controller.params,
                     state_names=tuple(ctx.model.state_names), control_names=tuple(ctx.model.control_names),
                     model=ctx.controller.model, dt=ctx.dt, method=method,
-                    energy=None if energy is None else energy[keep], clearance=cs[keep])
+                    energy=None if energy is None else energy[keep], clearance=cs[keep],
+                    energy_work=None if energy_work is None else energy_work[keep])
     extra = getattr(ctx.field, "extra_metrics", None)
     if callable(extra):
         res.metrics.update(extra(res))

@@ -29,7 +29,13 @@ Notation: x(t) the robot position [m], x_g the goal, d0 = |x(0) − x_g| the ini
                            the gradient of a potential, so E is the kinetic part ½ m |ẋ|² only
                            (``energy_kind`` says which).  ``energy_max_rise`` is the largest
                            increase max_{s<t} (E(t) − E(s)) (0 for a passive run), also relative
-                           to E(0) as ``energy_max_rise_rel``
+                           to E(0) as ``energy_max_rise_rel``.  Sampled V and the guidance
+                           differ by the field's discretisation (largest at the single-cell
+                           start and goal), so E may rise by ~1 % there even for a passive law;
+                           ``energy_work_max_rise`` uses the work form E_w = E(0) − ∫ u_gᵀẋ dt
+                           + ½ m (|ẋ|² − |ẋ(0)|²), whose rate is exactly ẋᵀu_d (≤ 0 for
+                           NADF and linear damping): its rises are integration error only.
+                           Point robots only (None for the diff-drive)
 ``max_deviation_m``        largest distance from the robot's positions to the kinematic path
                            (``field.trace(start)``, the holonomic gradient flow); None if the
                            field has no trace
@@ -53,14 +59,14 @@ METRIC_NAMES = (
     "reached", "collided", "collision_time_s", "settling_time_s", "overshoot", "min_clearance_m",
     "path_length_m", "final_distance_m", "peak_control", "peak_control_excl", "control_effort",
     "chattering", "switches_per_s", "max_speed_mps", "energy_kind", "energy_initial", "energy_final",
-    "energy_max_rise", "energy_max_rise_rel", "max_deviation_m", "duration_s", "steps",
+    "energy_max_rise", "energy_max_rise_rel", "energy_work_max_rise", "max_deviation_m", "duration_s", "steps",
 )
 
 
 def compute_metrics(t: np.ndarray, pos: np.ndarray, vel: np.ndarray, u: np.ndarray, clearance: np.ndarray,
                     start, goal, status: str, collision_time: float | None = None,
                     energy: np.ndarray | None = None, energy_kind: str | None = None,
-                    deviation: float | None = None) -> dict:
+                    deviation: float | None = None, energy_work: np.ndarray | None = None) -> dict:
     """All metrics (see the module doc) from full-resolution series of one run.
 
     ``t`` (T,) [s]; ``pos``, ``vel`` (T, 2) [m, m/s]; ``u`` (T, m) the control at each sample;
@@ -103,6 +109,9 @@ def compute_metrics(t: np.ndarray, pos: np.ndarray, vel: np.ndarray, u: np.ndarr
         rise = float(np.max(energy - np.minimum.accumulate(energy)))
         e.update(energy_initial=float(energy[0]), energy_final=float(energy[-1]), energy_max_rise=rise,
                  energy_max_rise_rel=rise / abs(float(energy[0])) if energy[0] else None)
+    e["energy_work_max_rise"] = None
+    if energy_work is not None and len(energy_work) and np.all(np.isfinite(energy_work)):
+        e["energy_work_max_rise"] = float(np.max(energy_work - np.minimum.accumulate(energy_work)))
     du = np.diff(u, axis=0)
     flips = (np.sign(u[1:]) * np.sign(u[:-1])) < 0
     t_end = float(t[-1]) if T else 0.0
@@ -144,8 +153,31 @@ def polyline_distance(points: np.ndarray, path: np.ndarray, chunk: int = 2048) -
     return out
 
 
-def max_deviation(positions: np.ndarray, path: np.ndarray | None) -> float | None:
-    """Largest distance [m] from ``positions`` (T, 2) to the kinematic path (M, 2)."""
+def max_deviation(positions: np.ndarray, path: np.ndarray | None, tol: float = 1e-3) -> float | None:
+    """Largest distance [m] from ``positions`` (T, 2) to the kinematic path (M, 2), within ``tol``.
+
+    The path is resampled at spacing <= 2 tol and searched with a k-d tree, then the exact
+    distance to the segments around each nearest sample is taken: the result is exact up to
+    ``tol`` (default 1 mm) at O((T + L/tol) log) cost."""
     if path is None or len(path) == 0 or len(positions) == 0:
         return None
-    return float(polyline_distance(positions, path).max())
+    from scipy.spatial import cKDTree
+
+    path = np.asarray(path, dtype=float)
+    pts = np.asarray(positions, dtype=float)
+    if len(path) == 1:
+        return float(np.hypot(*(pts - path[0]).T).max())
+    seg = np.diff(path, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / (2 * tol)).astype(int))
+    dense = np.concatenate([path[i] + np.linspace(0.0, 1.0, k, endpoint=False)[:, None] * seg[i]
+                            for i, k in enumerate(n)] + [path[-1:]])
+    d, j = cKDTree(dense).query(pts)
+    best = d
+    for off in (-1, 0):  # the two segments around the nearest sample
+        i0 = np.clip(j + off, 0, len(dense) - 2)
+        a, ab = dense[i0], dense[i0 + 1] - dense[i0]
+        den = np.maximum((ab * ab).sum(1), 1e-300)
+        s = np.clip(((pts - a) * ab).sum(1) / den, 0.0, 1.0)
+        best = np.minimum(best, np.hypot(*(pts - a - s[:, None] * ab).T))
+    exact = best
+    return float(np.minimum(d, exact).max())

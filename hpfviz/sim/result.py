@@ -33,7 +33,8 @@ class SimResult:
     columns ``control_names`` (the control applied at the start of each step; the last row
     repeats the control at the final state); ``status`` is ``"reached"``, ``"collided"`` or
     ``"timeout"``; ``events`` is a list of ``{"kind", "t", ...}``; ``metrics`` the scalars of
-    :mod:`hpfviz.sim.metrics`; ``energy`` (T,) the energy series E [J] (None when undefined).
+    :mod:`hpfviz.sim.metrics`; ``energy`` (T,) the energy series E [J] and ``energy_work`` (T,)
+    its work form (None for robots other than the point); ``clearance`` (T,) [m].
     """
 
     t: np.ndarray
@@ -50,6 +51,7 @@ class SimResult:
     dt: float | None = None
     method: str = "rk4"
     energy: np.ndarray | None = None
+    energy_work: np.ndarray | None = None
     clearance: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -74,5 +76,6 @@ class SimResult:
         }
         if series:
             out.update(t=self.t, states=self.states, controls=self.controls, energy=self.energy,
+                       energy_work=self.energy_work,
                        clearance=self.clearance)
         return _jsonable(out)

@@ -10,9 +10,17 @@ sign (16) ends in reverse gear with a chattering heading).  rho_dot is the signe
 speed v (see :mod:`.dd_linear`): (16) commands reverse, and damping |v| would run away.
 
 :data:`PARAM_SETS` holds the two parameter sets of the cluttered-room test (Fig. 21-23, preset
-``paper-clutter``): ``paper`` = Kp 0.001, Kd 60 on the raw field as printed, which follows the
-holonomic path but crawls (about 1e-6 m/s in the reference room), and ``practical`` = a unit
-field at a useful speed with a raised heading gain so the robot still keeps to the path.
+``paper-clutter``), measured there (RK4 dt 0.02 s unless said):
+
+- ``paper`` = Kp 0.001, Kd 60 on the raw field (K = 2), as printed.  The robot turns on the spot
+  onto the guidance (monotonically, in ~15 s) and then follows the holonomic kinematic path,
+  but at 1e-6 - 6e-6 m/s: 1.7 mm in 600 s.  A stiff integrator (LSODA, rtol 1e-6, on the
+  simulator's closed loop) takes it to the goal after ~7.8e6 s (90 days) of simulated time,
+  at most 1.1 mm from the kinematic path: the paper's claim holds, as a crawl.
+- ``practical`` = unit field a = 1, Kp 2, Kd 4 (so 0.5 m/s cruise), k_theta 4: reaches the
+  goal in ~29 s, min clearance 0.31 m, at most 0.45 m from the kinematic path (it cuts the
+  corners of the S-route).  With the paper's k_theta = 1 at this speed it collides (t ~ 10 s):
+  at practical speeds the heading gain must be raised (NOTES section 4).
 """
 
 from __future__ import annotations

@@ -66,6 +66,15 @@ def test_overshoot_ordering_13_over_15_over_16(runs):
     assert ov["dd-direction"] < 0.8 * ov["dd-linear"] and ov["dd-joint"] < 0.8 * ov["dd-direction"]
 
 
+def test_the_ordering_of_13_and_15_flips_above_Kp_equal_Kd_k_theta(road):
+    """NOTES 4: (15) beats (13) only when Kp < Kd k_theta; above it (13) overshoots less.
+    (K = 0.5 keeps the speed Kp K U / Kd = 0.75 m/s below Kd / k, inside the stable range.)"""
+    common = {"Kp": 3.0, "Kd": 2.0, "K": 0.5}
+    a = simulate(road, "dd-linear", common, duration=30.0, dt=DT, record_every=5)
+    b = simulate(road, "dd-direction", {**common, "k_theta": 1.0}, duration=30.0, dt=DT, record_every=5)
+    assert a.metrics["road_overshoot"] < 0.5 * b.metrics["road_overshoot"]
+
+
 def test_sensitised_damping_settles_sooner(runs):
     ts = {k: r.metrics["road_settling_time_s"] for k, r in runs.items()}
     assert all(v is not None for v in ts.values())  # all three settle in the 2 cm band in 40 s

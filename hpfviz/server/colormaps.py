@@ -45,14 +45,24 @@ PALETTE = np.array(
 )
 
 
-def viridis(u: np.ndarray) -> np.ndarray:
-    """Map values ``u`` (any shape, clipped to [0, 1]) to RGB ``(..., 3)`` uint8."""
+def _viridis_exact(u: np.ndarray) -> np.ndarray:
     u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
     x = u * (len(_VIRIDIS) - 1)
     i = np.minimum(np.floor(x).astype(int), len(_VIRIDIS) - 2)
     f = (x - i)[..., None]
     rgb = _VIRIDIS[i] * (1.0 - f) + _VIRIDIS[i + 1] * f
     return np.rint(rgb).astype(np.uint8)
+
+
+_LUT = _viridis_exact(np.linspace(0.0, 1.0, 1024))
+
+
+def viridis(u: np.ndarray) -> np.ndarray:
+    """Map values ``u`` (any shape, clipped to [0, 1]; NaN -> 0) to RGB ``(..., 3)`` uint8, via a
+    1024-entry lookup table (max error below one colour step)."""
+    u = np.nan_to_num(np.asarray(u, dtype=float), nan=0.0)
+    idx = np.rint(np.clip(u, 0.0, 1.0) * (len(_LUT) - 1)).astype(np.intp)
+    return _LUT[idx]
 
 
 def normalise(values: np.ndarray, mode: str = "linear") -> np.ndarray:

@@ -82,6 +82,7 @@ METRIC_ROWS = (  # metrics key (hpfviz.sim.METRIC_NAMES), row label; the paper's
     ("max_deviation_m", "max deviation [m]"),
 )
 MAX_METRIC_ROWS = 16
+PNG_MAX_CELLS = 128 * 128
 HIDDEN_METRICS = ("reached", "collided", "status", "steps", "energy_kind")
 
 
@@ -265,6 +266,7 @@ class LabScene:
         self._dirty = False
         self._plots: dict[str, Any] = {}
         self._plots_stale = False
+        self._surface_stale = True
         self._plot_sig = None
         self._last_plot = 0.0
         self._last_tick = time.monotonic()
@@ -359,7 +361,9 @@ class LabScene:
                 if self._field is not None:
                     self._height = cm.normalise(self._potential_filled, self.scale_dropdown.value)
                     self._draw_heatmap(self._field)
-                    self._draw_surface()
+                    self._surface_stale = True
+                    if self._mode == "3d":
+                        self._draw_surface()
                     self._restyle_all()
 
         @self.arrows_check.on_update
@@ -381,7 +385,8 @@ class LabScene:
         @self.surface_slider.on_update
         def _(event) -> None:
             with self._lock:
-                if self._field is not None:
+                self._surface_stale = True
+                if self._field is not None and self._mode == "3d":
                     self._draw_surface()
                 self._restyle_all()
 
@@ -530,9 +535,11 @@ class LabScene:
             self._height = cm.normalise(filled, self.scale_dropdown.value)
             if new_grid:
                 self.spacing_slider.max = max(2, max(nx, ny) // 4)
+            self._draw_arrows(field)  # first: an edit's new arrows are what the user waits for
             self._draw_heatmap(field)
-            self._draw_arrows(field)
-            self._draw_surface()
+            self._surface_stale = True
+            if self._mode == "3d":
+                self._draw_surface()
             for r in self._runs.values():
                 r.derived = {}  # energy (K V) and heights depend on the field
             self._rederive_all()
@@ -546,8 +553,11 @@ class LabScene:
         free = np.asarray(getattr(field, "free", np.isfinite(pot)), dtype=bool)
         rgb = cm.heatmap_rgb(pot, free, self.scale_dropdown.value)
         self.heatmap_rgb = rgb
+        # PNG is exact but costs ~1 ms per 1000 cells to encode; above 128^2 JPEG (2 ms at 256^2)
+        small = nx * ny <= PNG_MAX_CELLS
         self.server.scene.add_image(
-            "/field/heatmap", rgb, render_width=nx * h, render_height=ny * h, format="png",
+            "/field/heatmap", rgb, render_width=nx * h, render_height=ny * h,
+            format="png" if small else "jpeg", jpeg_quality=None if small else 92,
             cast_shadow=False, receive_shadow=False,
             position=(nx * h / 2, ny * h / 2, 0.0), visible=self._layer_visible("/field/heatmap"),
         )
@@ -582,6 +592,7 @@ class LabScene:
     def _draw_surface(self) -> None:
         if self._height is None:
             return
+        self._surface_stale = False
         nx, ny, h = self._grid
         free = np.asarray(getattr(self._field, "free", np.ones((ny, nx), bool)), dtype=bool)
         lift = self._lift()
@@ -655,6 +666,8 @@ class LabScene:
         with self._lock:
             self._mode = mode
             self.view_button.label = "Top-down view" if mode == "3d" else "3D view"
+            if mode == "3d" and self._surface_stale and self._field is not None:
+                self._draw_surface()
             self._apply_visibility()
             if self._scenario is not None:
                 self._draw_obstacles()

@@ -120,6 +120,8 @@ def test_height_surface_downsamples_and_drops_holes():
 
 def test_viridis_and_normalisation():
     assert np.array_equal(cm.viridis(0.0), [68, 1, 84]) and np.array_equal(cm.viridis(1.0), [253, 231, 37])
+    u = np.linspace(0, 1, 997)
+    assert np.abs(cm.viridis(u).astype(int) - cm._viridis_exact(u)).max() <= 1  # the lookup table is exact enough
     v = np.array([[0.0, np.nan], [1e-12, 1.0]])
     lin = cm.normalise(v)
     eq = cm.normalise(v, "equalised")
@@ -176,8 +178,9 @@ def test_layout_and_field_nodes(server, lab, room):
     lab.set_field(field, sc)
     n = nodes(server)
     for name in ("/layout/outline", "/layout/obstacles", "/layout/obstacle_edges", "/layout/start",
-                 "/layout/goal", "/field/heatmap", "/field/arrows", "/field/surface"):
+                 "/layout/goal", "/field/heatmap", "/field/arrows"):
         assert name in n, name
+    assert "/field/surface" not in n  # built lazily, on the first switch to 3D
     assert np.allclose(n["/layout/start"].position[:2], sc.start)
     assert np.allclose(n["/layout/goal"].position[:2], sc.goal)
     # obstacles: the mesh spans exactly the union of the obstacle bounding boxes

@@ -232,6 +232,22 @@ def solve_problem(prob: Problem, *, method="amg", tol=1e-10, warm=None, progress
     t0 = time.perf_counter()
     if method == "direct" and warm is not None or method == "direct_reuse":
         return _solve_terminal(prob, warm, t0)
+    if method == "gmg":
+        from .gmg import solve_gmg_problem
+
+        xg = None
+        if x0 is not None:
+            xg = np.zeros(prob.domain.shape)
+            xg[prob.index() >= 0] = x0
+        elif warm is not None and warm.potential.shape == prob.domain.shape:
+            xg = np.where(np.isfinite(warm.potential), warm.potential,
+                          1.0 if prob.wall_c else float(np.nanmean(warm.potential)))
+        V, extra = solve_gmg_problem(prob, xg, tol=tol, progress=progress)
+        return V, SolveInfo(
+            method="gmg", iterations=extra["iterations"], residual=extra["residual"],
+            solve_s=time.perf_counter() - t0, warm_started=xg is not None, setup_s=extra["setup_s"],
+            unknowns=int(prob.unknown.sum()),
+        )
     A, b, idx = prob.system()
     if x0 is None:
         x0 = _initial_guess(prob, idx, warm, "dirichlet" if prob.wall_c else "neumann")

@@ -94,6 +94,26 @@ class Problem:
         wx, wy = wall_faces(self.domain)
         return wx * self.wall_c, wy * self.wall_c
 
+    def stencil(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The system in grid form: ``(unknown (ny, nx), cx (ny, nx+1), cy (ny+1, nx), dg (ny, nx),
+        rhs (ny, nx))`` with face conductances only between two unknown cells and ``dg`` the
+        diagonal coupling to fixed cells and wall ghosts, so that
+        ``(A v)_i = (dg_i + sum_f c_f) v_i - sum_f c_f v_nb(f)`` and ``A v = rhs``."""
+        u = self.unknown
+        fx, fy = interior_faces(u)
+        cxu, cyu = self.cx * fx, self.cy * fy
+        wcx, wcy = self.wall_conductance()
+        full = (self.cx[:, 1:] + self.cx[:, :-1] + self.cy[1:, :] + self.cy[:-1, :]
+                + wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :])
+        dg = np.where(u, full - (cxu[:, 1:] + cxu[:, :-1] + cyu[1:, :] + cyu[:-1, :]), 0.0)
+        rhs = (wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :]) * self.wall_value
+        fixval = np.where(self.fixed, self.values, 0.0)
+        rhs[:, :-1] += self.cx[:, 1:-1] * fixval[:, 1:]
+        rhs[:, 1:] += self.cx[:, 1:-1] * fixval[:, :-1]
+        rhs[:-1, :] += self.cy[1:-1, :] * fixval[1:, :]
+        rhs[1:, :] += self.cy[1:-1, :] * fixval[:-1, :]
+        return u, cxu, cyu, dg, np.where(u, rhs, 0.0)
+
     def system(self) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
         """``(A (n, n) csr, b (n,), idx (ny, nx))`` with ``A v = b`` for the unknowns."""
         idx = self.index()
@@ -152,6 +172,10 @@ def terminal_sets(
     s = disk_cells(grid, tuple(start), r) & ~blocked
     g = disk_cells(grid, tuple(goal), r) & ~blocked
     s &= ~g  # a cell in both disks belongs to the goal
+    if not s.any() and (disk_cells(grid, tuple(start), r) & g).any():
+        from ..errors import UserError
+
+        raise UserError(f"start {list(start)} and goal {list(goal)} share their grid cells; move them apart")
     return s, g
 
 

@@ -174,13 +174,12 @@ def solve_linear(method: str, A, b, x0=None, *, tol=1e-10, idx=None, progress=No
         return solve_amg(A, b, x0, tol, progress)
     if method == "sor":
         return solve_sor(A, b, x0, tol, progress, idx=idx, **kw)
-    if method == "gmg":
-        from .gmg import solve_gmg
-
-        return solve_gmg(A, b, x0, tol, progress, idx=idx)
     from ..errors import UserError
 
     raise UserError(f"unknown solver {method!r}; choose one of {', '.join(METHODS)}")
+
+
+# ``gmg`` works on the stencil, not on A: see :func:`hpfviz.field.engine.solve_problem`.
 
 
 class TerminalSolver:

@@ -1,0 +1,52 @@
+"""``hpfviz solve SCENARIO``: solve the harmonic potential (eq. 1) and report how it went."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("solve", help="solve the HPF of a scenario and print a summary", description=__doc__)
+    p.add_argument("scenario", help="scenario JSON file or preset name (see `hpfviz presets`)")
+    p.add_argument("--bc", choices=["neumann", "dirichlet"], default=None,
+                   help="boundary setting (default: the scenario's field.bc)")
+    p.add_argument("--solver", choices=["amg", "direct", "sor", "gmg"], default="amg",
+                   help="linear solver (default amg)")
+    p.add_argument("--tol", type=float, default=1e-10, help="relative residual to stop at (default 1e-10)")
+    p.add_argument("--flatness", choices=["relative", "none"], default="relative",
+                   help="flatness remedy for the descent field (default relative)")
+    p.add_argument("--json", action="store_true", help="print the field summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import math
+
+    from ..errors import UserError
+    from ..field import solve_field
+    from ..scenario import load_scenario
+
+    if not (math.isfinite(args.tol) and 0 < args.tol < 1):
+        raise UserError(f"--tol must be in (0, 1), got {args.tol}")
+    sc = load_scenario(args.scenario)
+    opts = {"method": args.solver, "tol": args.tol, "flatness": args.flatness}
+    if args.bc:
+        opts["bc"] = args.bc
+    field = solve_field(sc, **opts)
+    js = field.to_json()
+    js["scenario"] = sc.name
+    if args.json:
+        print(json.dumps(js, indent=2))
+        return 0
+    print(f"{sc.name}: {js['grid'][0]}x{js['grid'][1]} cells of {js['resolution']} m, {js['bc']} field")
+    print(f"  solver {js['solver']}: {js['iterations']} iterations, residual {js['residual']:.2e}, "
+          f"{js['solve_s']:.3f} s")
+    print(f"  free cells {js['free_cells']}, unreachable {js['unreachable_cells']}")
+    print(f"  raw |grad V|: min {js['min_grad']:.3g} /m, median {js['median_grad']:.3g} /m, "
+          f"{js['flat_cells']} cells below round-off")
+    if js["flat_cells"]:
+        print(f"  remedy '{js['flatness_remedy']}': {js['remedy_levels']} levels, "
+              f"{js['flat_cells_after_remedy']} cells without direction, min descent {js['min_descent']:.3g} /m")
+    if js["regions"]:
+        print(f"  NAHPF: {js['regions']} directional regions, {js['nahpf_iterations']} fixed-point iterations")
+    return 0

@@ -1,0 +1,289 @@
+"""Geometric multigrid for masked cell-centred grids (``method="gmg"``), CG-accelerated.
+
+Written for these systems (NOTES §1b: off-the-shelf AMG spends ~900 stencil sweeps at 1024²;
+a multigrid that knows the grid needs a few dozen):
+
+* **Coarsening**: 2x2 cell blocks.  With the piecewise-constant prolongation P over the
+  unknown cells of a block, the Galerkin operator P^T A P is again a 5-point stencil: a coarse
+  face conductance is the sum of the fine conductances crossing it, the coarse coupling to
+  fixed cells / walls is the sum over the block, interior faces cancel.  So every level is the
+  same kind of masked stencil and no sparse matrix is ever formed, and obstacles of any shape
+  are respected exactly at the fine level and in the Galerkin sense below.
+* **Smoother**: red-black Gauss-Seidel on the stencil (compiled with numba), pre-smoothing
+  red->black and post-smoothing black->red, so the V-cycle is a symmetric preconditioner.
+* **Coarse-grid correction** scaled by ``ALPHA`` (over-correction: the Galerkin operator of
+  piecewise-constant aggregation is about twice too stiff, Braess 1995 / Notay's AGMG).
+* **Coarsest level** (<= ``COARSEST`` cells) solved exactly by a sparse LU.
+* **Krylov**: preconditioned CG on the stencil, stopped on |b - A v| / |b| <= tol.
+
+The unknown layout is the ``(ny, nx)`` grid itself (non-unknown cells hold 0).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+try:  # numba makes one stencil sweep ~6x cheaper than numpy (NOTES §1b: 0.65 vs 3.7 ms at 1024²)
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    njit = None
+
+ALPHA = 1.8
+COARSEST = 4096
+NU = 2  # pre- and post-smoothing sweeps (each a red + a black half sweep)
+
+
+def _jit(f):
+    return njit(cache=True, fastmath=False)(f) if njit is not None else f
+
+
+# Kernels work on *padded* iterates ``vp (ny+2, nx+2)`` (cell (j, i) at vp[j+1, i+1], a zero
+# halo), branch-free: off the mask ``b = 0`` and ``invd = 0`` keep the value 0, and a face
+# conductance is 0 unless both of its cells are unknown.
+
+
+@_jit
+def _rb_row(vp, b, cx, cy, invd, j, color):
+    nx = b.shape[1]
+    i0 = (j + color) % 2
+    for k in range((nx - i0 + 1) // 2):  # explicit index: ~2x faster than a step-2 range here
+        i = i0 + 2 * k
+        s = (b[j, i] + cx[j, i] * vp[j + 1, i] + cx[j, i + 1] * vp[j + 1, i + 2]
+             + cy[j, i] * vp[j, i + 1] + cy[j + 1, i] * vp[j + 2, i + 1])
+        vp[j + 1, i + 1] = s * invd[j, i]
+
+
+@_jit
+def _rb_sweep(vp, b, cx, cy, invd, first):
+    """One red-black Gauss-Seidel sweep, colour ``first`` then the other, fused into a single
+    pass over memory: row j of the first colour, then row j-1 of the second (which only needs
+    first-colour values of rows j-2..j).  Identical to two separate half sweeps."""
+    ny = b.shape[0]
+    for j in range(ny + 1):
+        if j < ny:
+            _rb_row(vp, b, cx, cy, invd, j, first)
+        if j >= 1:
+            _rb_row(vp, b, cx, cy, invd, j - 1, 1 - first)
+
+
+@_jit
+def _apply(vp, out, cx, cy, diag):
+    """out (unpadded) = A v for the padded ``vp`` (diag is 0 off the mask)."""
+    ny, nx = diag.shape
+    for j in range(ny):
+        for i in range(nx):
+            out[j, i] = (diag[j, i] * vp[j + 1, i + 1] - cx[j, i] * vp[j + 1, i]
+                         - cx[j, i + 1] * vp[j + 1, i + 2] - cy[j, i] * vp[j, i + 1]
+                         - cy[j + 1, i] * vp[j + 2, i + 1])
+
+
+@_jit
+def _dot_pad(r, zp):
+    ny, nx = r.shape
+    s = 0.0
+    for j in range(ny):
+        for i in range(nx):
+            s += r[j, i] * zp[j + 1, i + 1]
+    return s
+
+
+@_jit
+def _update_xr(xp, r, pp, q, a):
+    """x += a p; r -= a q; returns |r|^2 (x, p padded; r, q unpadded)."""
+    ny, nx = r.shape
+    s = 0.0
+    for j in range(ny):
+        for i in range(nx):
+            xp[j + 1, i + 1] += a * pp[j + 1, i + 1]
+            ri = r[j, i] - a * q[j, i]
+            r[j, i] = ri
+            s += ri * ri
+    return s
+
+
+@_jit
+def _update_p(pp, zp, beta):
+    ny, nx = pp.shape
+    for j in range(1, ny - 1):
+        for i in range(1, nx - 1):
+            pp[j, i] = zp[j, i] + beta * pp[j, i]
+
+
+@_jit
+def _residual_restrict(vp, b, cx, cy, diag, rc):
+    """rc[J, I] (unpadded) = sum over the 2x2 block of (b - A v)."""
+    ny, nx = b.shape
+    rc[:, :] = 0.0
+    for j in range(ny):
+        for i in range(nx):
+            r = (b[j, i] - diag[j, i] * vp[j + 1, i + 1] + cx[j, i] * vp[j + 1, i]
+                 + cx[j, i + 1] * vp[j + 1, i + 2] + cy[j, i] * vp[j, i + 1] + cy[j + 1, i] * vp[j + 2, i + 1])
+            rc[j // 2, i // 2] += r
+
+
+@_jit
+def _prolong_add(vp, ep, m, alpha):
+    """vp += alpha * (piecewise-constant prolongation of the padded coarse ep), on the mask."""
+    ny, nx = m.shape
+    for j in range(ny):
+        for i in range(nx):
+            if m[j, i]:
+                vp[j + 1, i + 1] += alpha * ep[j // 2 + 1, i // 2 + 1]
+
+
+class Level:
+    """One grid level: mask ``m (ny, nx)``, conductances ``cx (ny, nx+1)``, ``cy (ny+1, nx)``
+    between unknown cells, and the full diagonal ``diag (ny, nx)`` (1 off the mask)."""
+
+    def __init__(self, m, cx, cy, dg):
+        self.m = np.ascontiguousarray(m)
+        self.cx = np.ascontiguousarray(cx, dtype=float)
+        self.cy = np.ascontiguousarray(cy, dtype=float)
+        self.dg = dg
+        d = dg + cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :]
+        self.diag = np.ascontiguousarray(np.where(m, d, 0.0))
+        self.invd = np.ascontiguousarray(np.where(m, 1.0 / np.where(m, d, 1.0), 0.0))
+        # the smoother reads float32 copies (the sweeps are memory bound; the preconditioner
+        # stays a fixed symmetric operator, and CG applies the exact float64 stencil)
+        self.cx32 = self.cx.astype(np.float32)
+        self.cy32 = self.cy.astype(np.float32)
+        self.invd32 = self.invd.astype(np.float32)
+
+    @property
+    def shape(self):
+        return self.m.shape
+
+    def coarsen(self) -> "Level":
+        ny, nx = self.m.shape
+        Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
+        m = np.zeros((2 * Ny, 2 * Nx), dtype=bool)
+        m[:ny, :nx] = self.m
+        mc = m.reshape(Ny, 2, Nx, 2).any(axis=(1, 3))
+        dg = np.zeros((2 * Ny, 2 * Nx))
+        dg[:ny, :nx] = self.dg
+        dgc = dg.reshape(Ny, 2, Nx, 2).sum(axis=(1, 3))
+        cx = np.zeros((2 * Ny, 2 * Nx + 1))
+        cx[:ny, : nx + 1] = self.cx
+        cxc = cx[:, 0::2].reshape(Ny, 2, Nx + 1).sum(axis=1)  # fine faces at even columns
+        cy = np.zeros((2 * Ny + 1, 2 * Nx))
+        cy[: ny + 1, :nx] = self.cy
+        cyc = cy[0::2, :].reshape(Ny + 1, Nx, 2).sum(axis=2)  # fine faces at even rows
+        cxc[:, 0] = cxc[:, -1] = 0.0
+        cyc[0, :] = cyc[-1, :] = 0.0
+        return Level(mc, cxc, cyc, dgc)
+
+    def matrix(self):
+        """Sparse matrix of this level over its mask (for the coarsest exact solve)."""
+        import scipy.sparse as sp
+
+        idx = np.full(self.m.shape, -1, dtype=np.int64)
+        idx[self.m] = np.arange(int(self.m.sum()))
+        rows, cols, vals = [idx[self.m]], [idx[self.m]], [self.diag[self.m]]
+        a, b = idx[:, :-1], idx[:, 1:]
+        c = self.cx[:, 1:-1]
+        k = (a >= 0) & (b >= 0) & (c != 0)
+        rows += [a[k], b[k]]
+        cols += [b[k], a[k]]
+        vals += [-c[k], -c[k]]
+        a, b = idx[:-1, :], idx[1:, :]
+        c = self.cy[1:-1, :]
+        k = (a >= 0) & (b >= 0) & (c != 0)
+        rows += [a[k], b[k]]
+        cols += [b[k], a[k]]
+        vals += [-c[k], -c[k]]
+        n = int(self.m.sum())
+        A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        return A, idx
+
+
+class GMG:
+    """The hierarchy and the symmetric V-cycle preconditioner."""
+
+    def __init__(self, fine: Level, alpha: float = ALPHA, nu: int = NU):
+        self.levels = [fine]
+        while self.levels[-1].m.sum() > COARSEST and min(self.levels[-1].shape) > 2:
+            self.levels.append(self.levels[-1].coarsen())
+        from .solvers import spd_lu
+
+        A, idx = self.levels[-1].matrix()
+        self.coarse_idx = idx
+        self.coarse_lu = spd_lu(A) if A.shape[0] else None
+        self.alpha = alpha
+        self.nu = nu
+
+    def vcycle(self, b: np.ndarray, k: int = 0) -> np.ndarray:
+        """One symmetric V-cycle for the right-hand side ``b (ny, nx)`` -> padded correction."""
+        lv = self.levels[k]
+        ny, nx = lv.shape
+        vp = np.zeros((ny + 2, nx + 2))
+        if k == len(self.levels) - 1:
+            if self.coarse_lu is not None:
+                vp[1:-1, 1:-1][lv.m] = self.coarse_lu.solve(b[lv.m])
+            return vp
+        for _ in range(self.nu):
+            _rb_sweep(vp, b, lv.cx32, lv.cy32, lv.invd32, 0)
+        rc = np.zeros(self.levels[k + 1].shape)
+        _residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc)
+        ep = self.vcycle(rc, k + 1)
+        _prolong_add(vp, ep, lv.m, self.alpha)
+        for _ in range(self.nu):
+            _rb_sweep(vp, b, lv.cx32, lv.cy32, lv.invd32, 1)
+        return vp
+
+    def apply(self, vp: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """A v (unpadded) for a padded ``vp``."""
+        lv = self.levels[0]
+        out = np.empty(lv.shape) if out is None else out
+        _apply(vp, out, lv.cx, lv.cy, lv.diag)
+        return out
+
+
+def pcg(gmg: GMG, b: np.ndarray, x0: np.ndarray | None, tol: float, maxiter: int = 500, progress=None):
+    """Preconditioned CG on the fine stencil; returns ``(x (ny, nx), iterations, relative
+    residual)``.  The vector updates are fused compiled loops (one pass each)."""
+    m = gmg.levels[0].m
+    b = np.ascontiguousarray(np.where(m, b, 0.0))
+    xp = np.zeros((b.shape[0] + 2, b.shape[1] + 2))
+    if x0 is not None:
+        xp[1:-1, 1:-1] = np.where(m, x0, 0.0)
+    nb = float(np.sqrt(np.vdot(b, b))) or 1.0
+    r = b - gmg.apply(xp)
+    res = float(np.sqrt(np.vdot(r, r))) / nb
+    it = 0
+    if res > tol:
+        zp = gmg.vcycle(r)
+        pp = zp.copy()
+        rz = _dot_pad(r, zp)
+        q = np.empty_like(b)
+        while it < maxiter:
+            it += 1
+            gmg.apply(pp, q)
+            a = rz / _dot_pad(q, pp)
+            res = float(np.sqrt(_update_xr(xp, r, pp, q, a))) / nb
+            if progress is not None:
+                progress(it, res)
+            if res <= tol:
+                break
+            zp = gmg.vcycle(r)
+            rz_new = _dot_pad(r, zp)
+            _update_p(pp, zp, rz_new / rz)
+            rz = rz_new
+    rt = b - gmg.apply(xp)  # true residual (the recurrence drifts slightly)
+    return xp[1:-1, 1:-1].copy(), it, float(np.sqrt(np.vdot(rt, rt))) / nb
+
+
+def solve_gmg_problem(prob, x0_grid=None, tol=1e-10, progress=None):
+    """Solve a :class:`~hpfviz.field.problem.Problem` by GMG-PCG on its stencil.
+    Returns ``(V (ny, nx) with NaN off the domain, dict(iterations, setup_s, residual))``."""
+    t0 = time.perf_counter()
+    u, cx, cy, dg, rhs = prob.stencil()
+    gm = GMG(Level(u, cx, cy, dg))
+    setup = time.perf_counter() - t0
+    x0 = None if x0_grid is None else np.nan_to_num(np.where(u, x0_grid, 0.0))
+    x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, progress=progress)
+    V = np.full(u.shape, np.nan)
+    V[prob.domain] = np.where(prob.fixed, prob.values, x)[prob.domain]
+    return V, dict(iterations=it, setup_s=setup, residual=res, levels=len(gm.levels))
+

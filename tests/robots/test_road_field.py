@@ -80,3 +80,26 @@ def test_field_for_reads_a_duck_typed_scenario():
             analytic = None
 
     assert field_for(Grid()) is None
+
+
+def test_road_metrics_on_a_known_response():
+    """e(t) = -exp(-t/2) cos(2 t) about y_ref = 3 (a 1 m step from below): the overshoot is the
+    first positive peak over the step, Ts the last exit from the 2 cm band."""
+    from types import SimpleNamespace
+
+    f = RoadField(y_ref=3.0)
+    t = np.linspace(0.0, 20.0, 200001)
+    e = -np.exp(-t / 2) * np.cos(2 * t)
+    states = np.column_stack([t, 3.0 + e])
+    m = f.extra_metrics(SimpleNamespace(t=t, states=states))
+    assert m["road_step_m"] == pytest.approx(1.0)
+    assert m["road_overshoot"] == pytest.approx(np.max(e), rel=1e-9)
+    tp = (np.pi - np.arctan(0.25)) / 2  # first peak: tan 2t = -1/4
+    assert m["road_overshoot"] == pytest.approx(np.exp(-tp / 2) * np.cos(np.arctan(0.25)), rel=1e-6)
+    outside = np.nonzero(np.abs(e) > 0.02)[0]
+    assert m["road_settling_time_s"] == pytest.approx(t[outside[-1]])
+    assert 6.0 < m["road_settling_time_s"] < 2 * np.log(50) + 0.01  # the envelope exits 2 cm at 2 ln 50
+    assert m["road_final_error_m"] < 1e-4
+    # not settled when the run ends outside the band
+    short = f.extra_metrics(SimpleNamespace(t=t[:1000], states=states[:1000]))
+    assert short["road_settling_time_s"] is None

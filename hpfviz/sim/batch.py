@@ -182,6 +182,14 @@ def _initial_states(ctx: Context, starts: np.ndarray) -> np.ndarray:
     return X
 
 
+def _fill_after_stop(traj: np.ndarray, steps: np.ndarray, record_every: int, X: np.ndarray) -> None:
+    """Rows from each robot's last (partial) stride on hold its final state."""
+    last = np.minimum(-(-steps // record_every), traj.shape[1] - 1)
+    k = traj.shape[2]
+    for i in range(len(X)):
+        traj[i, last[i]:] = X[i, :k]
+
+
 def _run_numba(ctx: Context, starts: np.ndarray, record_every: int) -> dict:
     from .kernels import CODES, pack_geometry, pack_params, rk4_points
 
@@ -191,7 +199,7 @@ def _run_numba(ctx: Context, starts: np.ndarray, record_every: int) -> dict:
     X[:, : X0.shape[1]] = X0
     eps = _eps(ctx, starts)
     mass = float(getattr(getattr(ctx.model, "params", None), "mass", 1.0))
-    R = ctx.steps // record_every + 2 if record_every else 0
+    R = -(-ctx.steps // record_every) + 1 if record_every else 0
     rec = np.zeros((N, R, 4))
     st = np.zeros(N, dtype=np.int64)
     t_end, last_out, min_clear, path = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
@@ -199,10 +207,12 @@ def _run_numba(ctx: Context, starts: np.ndarray, record_every: int) -> dict:
     goal = np.zeros(2) if ctx.goal is None else ctx.goal
     sampler: GridGuidance = ctx.sampler
     rk4_points(sampler.d, sampler.h, np.full(N, CODES[ctx.controller.name], dtype=np.int64),
-               np.tile(pack_params(ctx.controller), (N, 1)), np.full(N, 1.0 / mass), X, ctx.dt, ctx.steps, goal,
+               np.tile(pack_params(ctx.controller), (N, 1)), np.full(N, 1.0 / mass), X, ctx.dt, ctx.steps, goal, ctx.taper_goal_array(),
                ctx.goal is not None, eps, REST_SPEED_MPS, rects, circles, pv, po, ctx.width, ctx.height, *ctx.clearance_grid(),
                max(record_every, 1), rec, st, t_end, last_out, min_clear, path)
     steps = np.where(st == 2, np.ceil(t_end / ctx.dt - 1e-9), np.round(t_end / ctx.dt)).astype(np.int64)
+    if record_every:
+        _fill_after_stop(rec, steps, record_every, X)
     return {"status": st, "t_end": t_end, "last_out": last_out, "min_clear": min_clear, "path": path,
             "final": X[:, :2].copy(), "eps": eps, "steps": steps, "traj": rec[:, :, :2] if record_every else None}
 
@@ -220,7 +230,7 @@ def _run_numpy(ctx: Context, starts: np.ndarray, record_every: int) -> dict:
     min_clear = c.copy()
     st[c < 0] = 2
     active &= c >= 0
-    R = ctx.steps // record_every + 2 if record_every else 0
+    R = -(-ctx.steps // record_every) + 1 if record_every else 0
     traj = np.zeros((N, R, 2)) if record_every else None
     if record_every:
         traj[:, 0] = X[:, :2]
@@ -260,9 +270,6 @@ def _run_numpy(ctx: Context, starts: np.ndarray, record_every: int) -> dict:
             traj[:, k // record_every] = X[:, :2]
         t += dt
     if record_every:
-        # fill the rows after each robot stopped with its final position
-        last = np.minimum((steps + record_every - 1) // record_every, R - 1)
-        for i in range(N):
-            traj[i, last[i]:] = X[i, :2]
+        _fill_after_stop(traj, steps, record_every, X)
     return {"status": st, "t_end": t_end, "last_out": last_out, "min_clear": min_clear, "path": path,
             "final": X[:, :2].copy(), "eps": eps, "steps": steps, "traj": traj}

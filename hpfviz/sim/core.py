@@ -186,6 +186,14 @@ class Context:
         self.slip = check_slip(slip, self.model)
         goal = getattr(field, "goal", None) if hasattr(field, "goal") else getattr(scenario, "goal", None)
         self.goal = None if goal is None else np.asarray(goal, dtype=float)
+        self.taper_goal = self.goal
+        grid = getattr(field, "grid", None)
+        if self.goal is not None and grid is not None and hasattr(grid, "cell_of"):
+            # The grid field's equilibrium is the centre of the goal cell (grad V := 0 there,
+            # NOTES 1), not the goal point: the unit scaling tapers to it, so a unit-scaled
+            # robot comes to rest instead of circling a goal that sits off the cell centre.
+            iy, ix = grid.cell_of(self.goal[None, :])[0]
+            self.taper_goal = np.array(grid.center_of(int(iy), int(ix)))
         # an analytic field (the road) has no walls: the world border is not an obstacle there
         world = None if self.analytic else getattr(scenario, "world", None)
         self.shapes = scenario.shapes() if hasattr(scenario, "shapes") else []
@@ -202,7 +210,7 @@ class Context:
     def control(self, t: float, state: np.ndarray) -> np.ndarray:
         """Control (N, m) at time t [s] for states (N, n)."""
         pos = self.model.position(state)
-        ug = scaled_guidance(self.sampler, pos, t, self.controller.p, self.goal)
+        ug = scaled_guidance(self.sampler, pos, t, self.controller.p, self.taper_goal)
         u = self.controller(t, state, ug)
         if self.slip is not None:
             u = self.model.apply_slip(u, t, self.slip)
@@ -221,6 +229,9 @@ class Context:
         if not math.isfinite(self.width):  # shapes only (analytic field)
             return np.min([s.signed_distance(points) for s in self.shapes], axis=0)
         return signed_clearance(points, self.shapes, self.width, self.height)
+
+    def taper_goal_array(self) -> np.ndarray:
+        return np.zeros(2) if self.taper_goal is None else np.asarray(self.taper_goal, dtype=float)
 
     def clearance_grid(self) -> tuple[np.ndarray, float]:
         """(lower bound of the shape clearance per cell (ny, nx) [m], cell size [m]) for the kernel;
@@ -272,7 +283,7 @@ class Context:
             V = sample_potential(self.field, states[:, 0:2])
             if V is not None and np.all(np.isfinite(V)):
                 E, kind = p.K * V + kin, "K*V + kinetic"
-        ug = scaled_guidance(self.field, states[:, 0:2], None, p, self.goal)
+        ug = scaled_guidance(self.field, states[:, 0:2], None, p, self.taper_goal)
         pw = np.einsum("ij,ij->i", ug, velocities)
         work = np.concatenate([[0.0], np.cumsum(0.5 * (pw[1:] + pw[:-1]) * np.diff(t))])
         return E, kind, E[0] - work + kin - kin[0]
@@ -479,7 +490,7 @@ def _simulate_compiled(ctx: Context, record_every: int = 1) -> SimResult:
     mass = float(getattr(getattr(ctx.model, "params", None), "mass", 1.0))
     desc = ctx.sampler.d
     rk4_points(desc, ctx.sampler.h, np.array([CODES[ctx.controller.name]]), pack_params(ctx.controller)[None, :],
-               np.array([1.0 / mass]), X, ctx.dt, n, goal, ctx.goal is not None,
+               np.array([1.0 / mass]), X, ctx.dt, n, goal, ctx.taper_goal_array(), ctx.goal is not None,
                np.array([ctx.eps or 0.0]), REST_SPEED_MPS, rects, circles, pv, po, ctx.width, ctx.height, *ctx.clearance_grid(), 1, rec, *out)
     code, t_end = int(out[0][0]), float(out[1][0])
     k = int(round(t_end / ctx.dt)) if code != 2 else int(math.ceil(t_end / ctx.dt - 1e-9))

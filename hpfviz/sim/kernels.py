@@ -156,18 +156,19 @@ def _clear_fast(x, y, bound, lb, hl, rects, circles, pverts, poffs, width, heigh
 
 
 @njit(cache=True, parallel=True)
-def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, has_goal, eps, rest_speed,
+def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
                rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
                status, t_end, last_out, min_clear, path_len):
     """Advance robots ``X (N, 4)`` in place by up to ``nsteps`` RK4 steps of ``dt`` [s].
 
     Per robot i: controller ``codes[i]`` with ``params[i]`` (see module doc), 1/mass ``minv[i]``,
     settling band ``eps[i]`` [m].  Outputs (N,): status, end time [s], last time outside the
-    band [s], min clearance [m], path length [m].  ``rec (N, R, 4)`` receives the state every
+    band [s], min clearance [m], path length [m].  ``goal`` (2,) is the goal of the events and
+    metrics, ``tgoal`` (2,) the centre of the unit scaling's taper (the field's equilibrium).  ``rec (N, R, 4)`` receives the state every
     ``record_every`` steps (R = 0 to skip); after a terminal event the last state is repeated."""
     N = X.shape[0]
     R = rec.shape[1]
-    gxl, gyl = goal[0], goal[1]
+    gxl, gyl = tgoal[0], tgoal[1]  # the unit scaling's taper centre
     for i in prange(N):
         code = codes[i]
         p = params[i]
@@ -222,7 +223,7 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, has_goal, eps,
             x, y, vx, vy, c, cexact, t = nx_, ny_, nvx, nvy, cn, exact, t1
             k += 1
             if has_goal:
-                d = math.sqrt((x - gxl) ** 2 + (y - gyl) ** 2)
+                d = math.sqrt((x - goal[0]) ** 2 + (y - goal[1]) ** 2)
                 if d > eps[i]:
                     lo = t
                 elif st == RUNNING and math.sqrt(vx * vx + vy * vy) <= rest_speed:

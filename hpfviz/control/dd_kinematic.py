@@ -9,6 +9,11 @@ error; eq. 10 maps them to wheel speeds with A^+ = A^-1 (eq. 9)::
 The paper prints w = theta - arg(-grad V); that sign is unstable (the heading runs away from
 the guidance), so, as NOTES section 4 binds, the turning command is -k_theta e.  With the raw
 scaling read K in m²/s so that v [m/s] (as for the holonomic ``kinematic`` controller).
+
+Known limit (measured on ``paper-clutter``): v = |u_g| ignores the heading, so near a goal the
+robot circles inside the 2 % band instead of stopping (a unicycle cannot stop on a point with
+this law); eq. 16's cos(e) factor is what fixes it.  On the road (no goal) it converges to the
+centre line from any initial heading.
 """
 
 from __future__ import annotations

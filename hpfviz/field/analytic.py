@@ -181,8 +181,11 @@ class RoadField:
         ``road_rms_error_m``       time-weighted RMS of e over the run
         ``road_rms_error_late_m``  the same over the second half of the run (tracking, Fig. 20)
         """
-        t = np.asarray(result.t, dtype=float)
-        e = self.lateral_error(t, np.asarray(result.states)[:, 1])
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging run (dd-undamped) may overflow
+            return self._road_metrics(np.asarray(result.t, dtype=float), np.asarray(result.states)[:, 1])
+
+    def _road_metrics(self, t: np.ndarray, y: np.ndarray) -> dict:
+        e = self.lateral_error(t, y)
         step = float(abs(e[0]))
         s = np.sign(e[0])
         over = float(max(0.0, np.max(-s * e)) / step) if step > 0 else None

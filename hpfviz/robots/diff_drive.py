@@ -25,7 +25,9 @@ result, so a plot can say which one it shows).
 Wheel slip (the paper's argument for torque-level control, Sec. III.2): during a window
 ``slip = {"wheel": "right"|"left", "t0": s, "t1": s}`` (or a list of such windows) the slipping
 wheel's torque (dynamic) or speed (kinematic) transmits nothing to the ground: its column of
-the control is zeroed before the dynamics (:func:`apply_slip`).
+the control is zeroed before the dynamics (:func:`apply_slip`).  Eq. 12 has no rolling
+resistance, so at a steady cruise the torque laws command ~0 torque and a slip there changes
+nothing; a slip matters while the robot accelerates or turns (the tests slip during the approach).
 
 Heading convention (NOTES section 4, the binding sign fix): the heading error is
 ``e = wrap(theta - arg(u_g))`` in (-pi, pi] and the turning command is ``-k_theta e``; the

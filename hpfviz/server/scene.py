@@ -155,15 +155,55 @@ def _wxyz_z(theta: float) -> tuple[float, float, float, float]:
     return (math.cos(theta / 2.0), 0.0, 0.0, math.sin(theta / 2.0))
 
 
-def _ffill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Forward-fill ``values`` where ``valid`` is False (leading gaps take the first valid one)."""
-    if valid.all() or not valid.any():
-        return np.where(valid, values, 0.0) if not valid.any() else values
+def _ffill(values: np.ndarray, valid: np.ndarray, before: float | None = None) -> np.ndarray:
+    """Forward-fill ``values`` where ``valid`` is False; leading gaps take ``before`` (the value
+    preceding this slice) or, without one, the first valid value (0 when none is valid)."""
+    if valid.all():
+        return values
+    if not valid.any():
+        return np.full(len(values), 0.0 if before is None else before)
     idx = np.where(valid, np.arange(len(values)), 0)
     np.maximum.accumulate(idx, out=idx)
     first = int(np.argmax(valid))
-    idx[: first] = first
-    return values[idx]
+    out = values[idx]
+    out[:first] = values[first] if before is None else before
+    return out
+
+
+class _Grow:
+    """An append-only array with amortised O(1) growth (capacity doubling) along axis 0.
+
+    Internal bookkeeping only: :attr:`view` is a view into the buffer and is never handed to
+    viser (every array sent to viser is freshly built from it, VISER.md 7.2).  Rows narrower
+    than the buffer are padded with NaN; wider rows widen the buffer."""
+
+    def __init__(self, first: np.ndarray):
+        a = np.asarray(first)
+        self._a = a.copy() if a.dtype.kind == "f" else a.astype(float)
+        self.n = len(a)
+
+    def append(self, rows: np.ndarray) -> None:
+        rows = np.asarray(rows, dtype=self._a.dtype)
+        if rows.ndim == 2 and self._a.ndim == 2 and rows.shape[1] != self._a.shape[1]:
+            w = max(rows.shape[1], self._a.shape[1])
+            if self._a.shape[1] < w:
+                pad = np.full((len(self._a), w - self._a.shape[1]), np.nan, self._a.dtype)
+                self._a = np.concatenate([self._a, pad], axis=1)
+            if rows.shape[1] < w:
+                rows = np.concatenate([rows, np.full((len(rows), w - rows.shape[1]), np.nan)], axis=1)
+        if self._a.ndim == 1 and rows.ndim == 2 and self.n == 0:
+            self._a = np.zeros((0, rows.shape[1]), self._a.dtype)
+        need = self.n + len(rows)
+        if need > len(self._a):
+            grown = np.empty((max(need, 2 * len(self._a), 16),) + self._a.shape[1:], self._a.dtype)
+            grown[: self.n] = self._a[: self.n]
+            self._a = grown
+        self._a[self.n : need] = rows
+        self.n = need
+
+    @property
+    def view(self) -> np.ndarray:
+        return self._a[: self.n]
 
 
 def _raw_gain(spec: dict) -> float | None:
@@ -202,6 +242,8 @@ class _Run:
     control_names: tuple[str, str]
     state_names: tuple[str, ...] = ()
     pending: list = dc_field(default_factory=list)
+    buf: dict = dc_field(default_factory=dict)  # "t", "states", "controls", extras -> _Grow
+    dbuf: dict = dc_field(default_factory=dict)  # derived series -> _Grow
     t: np.ndarray = dc_field(default_factory=lambda: np.zeros(0))
     states: np.ndarray | None = None
     controls: np.ndarray | None = None
@@ -540,9 +582,7 @@ class LabScene:
             self._surface_stale = True
             if self._mode == "3d":
                 self._draw_surface()
-            for r in self._runs.values():
-                r.derived = {}  # energy (K V) and heights depend on the field
-            self._rederive_all()
+            self._rederive_all()  # energy (K V) and heights depend on the field
             self._restyle_all()
         if self.streamlines_check.value:
             self._start_streamlines()
@@ -810,7 +850,7 @@ class LabScene:
                 self._dirty = True
             if (extra or {}).get("state_names") is not None:
                 run.state_names = tuple(map(str, extra["state_names"]))
-                run.derived = {}
+                self._reset_derived(run)
             if len(t):
                 run.pending.append((t, states, controls, ex))
                 self._dirty = True
@@ -958,61 +998,82 @@ class LabScene:
 
     # ------------------------------------------------------------------ run drawing
     def _merge(self, run: _Run) -> None:
+        """Append the queued chunks to the run's growable buffers (amortised O(new samples));
+        only views of these buffers are kept on the run, and nothing here ever goes to viser."""
         if not run.pending:
             return
         parts, run.pending = run.pending, []
-        ts = [run.t] + [p[0] for p in parts]
-        sts = ([run.states] if run.states is not None else []) + [p[1] for p in parts]
-        n = max(s.shape[1] for s in sts)
-        m = max([p[2].shape[1] for p in parts] + ([run.controls.shape[1]] if run.controls is not None else []))
-
-        def pad(a, w):
-            return a if a.shape[1] == w else np.concatenate([a, np.full((len(a), w - a.shape[1]), np.nan)], axis=1)
-
-        t = np.concatenate(ts)
-        states = np.concatenate([pad(s, n) for s in sts])
-        ctrls = ([run.controls] if run.controls is not None else []) + [p[2] for p in parts]
-        controls = np.concatenate([pad(c, m) for c in ctrls])
-        extra = {}
-        for k in EXTRA_KEYS:
-            if k in run.extra or any(k in p[3] for p in parts):
-                old = run.extra.get(k, np.full(len(run.t), np.nan))
-                extra[k] = np.concatenate([old] + [p[3].get(k, np.full(len(p[0]), np.nan)) for p in parts])
-        if len(t) > self.max_samples:  # bound memory: thin the history 2:1, keep the newest sample
-            keep = np.r_[np.arange(0, len(t) - 1, 2), len(t) - 1]
-            t, states, controls = t[keep], states[keep], controls[keep]
-            extra = {k: v[keep] for k, v in extra.items()}
+        b = run.buf
+        for t, st, u, ex in parts:
+            n0 = b["t"].n if "t" in b else 0
+            for name, arr in (("t", t), ("states", st), ("controls", u)):
+                if name in b:
+                    b[name].append(arr)
+                else:
+                    b[name] = _Grow(arr)
+            for k in EXTRA_KEYS:
+                if k in ex or k in b:
+                    if k not in b:
+                        b[k] = _Grow(np.full(n0, np.nan))
+                    b[k].append(ex.get(k, np.full(len(t), np.nan)))
+        if b["t"].n > self.max_samples:  # bound memory: thin the history 2:1, keep the newest sample
+            n = b["t"].n
+            keep = np.r_[np.arange(0, n - 1, 2), n - 1]
+            for k in list(b):
+                b[k] = _Grow(b[k].view[keep])
+            self._reset_derived(run)
             self._invalidate(run)
-        run.t, run.states, run.controls, run.extra = t, states, controls, extra
-        run.derived = {}
+        run.t, run.states, run.controls = b["t"].view, b["states"].view, b["controls"].view
+        run.extra = {k: b[k].view for k in EXTRA_KEYS if k in b}
         self._derive(run)
 
+    def _reset_derived(self, run: _Run) -> None:
+        run.dbuf = {}
+        run.derived = {}
+
     def _derive(self, run: _Run) -> None:
-        if run.derived or run.states is None:
+        """Extend the derived series (position, heading, speed, distance, energy, heights) over
+        the samples not derived yet, using the last derived sample as context (backward
+        differences, forward-filled and unwrapped heading); a reset recomputes from sample 0."""
+        T = len(run.t)
+        i0 = run.dbuf["pos"].n if run.dbuf else 0
+        if run.states is None or i0 >= T:
             return
-        s, t = run.states, run.t
-        pos = s[:, :2]
+        s, t = run.states[i0:T], run.t[i0:T]
+        ctrl = run.controls[i0:T] if run.controls is not None else None
+        prev = {k: v.view[-1] for k, v in run.dbuf.items()} if i0 > 0 else None
+        t_prev = run.t[i0 - 1] if i0 > 0 else None
         col = {name: i for i, name in enumerate(run.state_names) if i < s.shape[1]}
-        if run.state_names and not {"x", "y"} - set(col):
-            pos = s[:, [col["x"], col["y"]]]
+        pos = s[:, [col["x"], col["y"]]] if run.state_names and not {"x", "y"} - set(col) else s[:, :2]
+
+        def backward_velocity() -> np.ndarray:
+            p_ext = pos if prev is None else np.vstack([prev["pos"], pos])
+            t_ext = t if prev is None else np.r_[t_prev, t]
+            dt = np.diff(t_ext)
+            v = np.diff(p_ext, axis=0) / np.where(dt > 0, dt, np.inf)[:, None]
+            return v if prev is not None else np.vstack([np.zeros((1, 2)), v])
+
         if "theta" in col or (not run.state_names and run.robot == "diff-drive" and s.shape[1] >= 3):
-            heading = s[:, col.get("theta", 2)]
+            raw = s[:, col.get("theta", 2)]
             if "v" in col or (not run.state_names and s.shape[1] >= 5):
                 speed = np.abs(s[:, col.get("v", 3)])
             else:
-                speed = self._fd_speed(pos, t)
+                v = backward_velocity()
+                speed = np.hypot(v[:, 0], v[:, 1])
         else:
             if "vx" in col and "vy" in col:
                 vel = s[:, [col["vx"], col["vy"]]]
             elif not run.state_names and s.shape[1] >= 4:
                 vel = s[:, 2:4]
-            elif run.controls is not None and run.controls.shape[1] >= 2:
-                vel = run.controls[:, :2]  # point-kinematic: the control is the velocity
+            elif ctrl is not None and ctrl.shape[1] >= 2:
+                vel = ctrl[:, :2]  # point-kinematic: the control is the velocity
             else:
-                vel = np.gradient(pos, t, axis=0) if len(t) > 1 else np.zeros_like(pos)
+                vel = backward_velocity()
             speed = np.hypot(vel[:, 0], vel[:, 1])
-            heading = _ffill(np.arctan2(vel[:, 1], vel[:, 0]), speed > 1e-12)
-        heading = np.unwrap(np.nan_to_num(heading))
+            raw = _ffill(np.arctan2(vel[:, 1], vel[:, 0]), speed > 1e-12,
+                         None if prev is None else float(prev["heading"]))
+        raw = np.nan_to_num(raw)
+        heading = np.unwrap(raw) if prev is None else np.unwrap(np.r_[prev["heading"], raw])[1:]
         dist = np.hypot(pos[:, 0] - run.goal[0], pos[:, 1] - run.goal[1])
         energy = 0.5 * speed**2
         if run.K is not None and self._potential_filled is not None:
@@ -1020,22 +1081,21 @@ class LabScene:
         d = {"pos": pos, "heading": heading, "speed": speed, "distance": dist, "energy": energy}
         for k in EXTRA_KEYS:  # values the simulator knows better win where given
             if k in run.extra:
-                d[k] = np.where(np.isfinite(run.extra[k]), run.extra[k], d[k])
+                e = run.extra[k][i0:T]
+                d[k] = np.where(np.isfinite(e), e, d[k])
         L = self._L
         d["xyz"] = np.column_stack([pos, self._z_at(pos, 0.008 * L)]).astype(np.float32)
         d["marker_z"] = self._z_at(pos, 0.015 * L)
-        run.derived = d
-
-    @staticmethod
-    def _fd_speed(pos: np.ndarray, t: np.ndarray) -> np.ndarray:
-        if len(t) < 2:
-            return np.zeros(len(t))
-        v = np.gradient(pos, t, axis=0)
-        return np.hypot(v[:, 0], v[:, 1])
+        for k, v in d.items():
+            if k not in run.dbuf:
+                run.dbuf[k] = _Grow(v)
+            else:
+                run.dbuf[k].append(v)
+        run.derived = {k: v.view for k, v in run.dbuf.items()}
 
     def _rederive_all(self) -> None:
         for r in self._runs.values():
-            r.derived = {}
+            self._reset_derived(r)
             self._derive(r)
 
     def _invalidate(self, run: _Run) -> None:

@@ -32,7 +32,7 @@ def room():
     from hpfviz.field import solve_field
 
     sc = small("paper-room", 0.2)
-    return sc, solve_field(sc)
+    return sc, solve_field(sc, method="direct")  # small grids: a direct solve is fastest and deterministic
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def empty():
     from hpfviz.field import solve_field
 
     sc = small("empty", 0.25)
-    return sc, solve_field(sc)
+    return sc, solve_field(sc, method="direct")  # small grids: a direct solve is fastest and deterministic
 
 
 @pytest.fixture
@@ -512,3 +512,56 @@ def test_dragging_the_goal_marker_moves_it_and_reports_on_drag_end(server, lab, 
     x, y = seen[-1]["goal"]
     assert 0 < x < 10 and 0 < y < 10 and x > 9.9 and y < 0.1  # clamped into the world
     assert list(seen[-1]) == ["goal"]
+
+
+@pytest.mark.parametrize("robot,names", [
+    ("point", ["x", "y", "vx", "vy"]),
+    ("point", ["x", "y"]),  # kinematic: velocity is the control
+    ("diff-drive", ["x", "y", "theta"]),  # speed by finite differences
+])
+def test_chunked_derivation_equals_one_shot(server, empty, robot, names):
+    """Deriving chunk by chunk (what the ticker does) gives the same series as deriving once."""
+    sc, field = empty
+    rng = np.random.default_rng(5)
+    T = 157
+    t = np.cumsum(rng.uniform(0.01, 0.03, T))
+    ang = np.cumsum(rng.normal(0, 0.8, T))  # turns through +-pi many times: unwrap must continue
+    vel = np.column_stack([np.cos(ang), np.sin(ang)]) * rng.uniform(0, 1, (T, 1))
+    vel[10:14] = 0.0  # at rest: heading is held
+    pos = 3 + np.cumsum(vel * 0.02, axis=0)
+    cols = {"x": pos[:, 0], "y": pos[:, 1], "vx": vel[:, 0], "vy": vel[:, 1], "theta": ang}
+    states = np.column_stack([cols[n] for n in names])
+    controls = vel if names == ["x", "y"] else rng.normal(size=(T, 2))
+    out = []
+    for chunks in ([T], [1, 5, 17, 40, 94]):
+        lab = LabScene(server, flush_hz=0, plot_points=1000)
+        lab.set_field(field, sc)
+        lab.begin_runs([{"id": "a", "controller": "c", "color": None, "robot": robot, "K": 1.5}])
+        i = 0
+        for k, c in enumerate(chunks):
+            lab.push_samples("a", t[i:i + c], states[i:i + c], controls[i:i + c], {"state_names": names} if k == 0 else None)
+            i += c
+            lab.flush()
+        out.append({k: v.copy() for k, v in lab._runs["a"].derived.items()})
+        lab.close()
+    one, many = out
+    for k in ("pos", "heading", "speed", "distance", "energy", "xyz"):
+        assert np.allclose(one[k], many[k], atol=1e-9), k
+    assert np.ptp(one["heading"]) > 2 * np.pi  # really unwrapped
+
+
+def test_history_is_thinned_beyond_max_samples(server, empty):
+    sc, field = empty
+    lab = LabScene(server, flush_hz=0, max_samples=1000, chunk_segments=100)
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "a", "controller": "c", "color": None, "robot": "point"}])
+    t = np.arange(5000) * 0.01
+    st, u = straight_run(np.maximum(t, 1e-9), sc.start, sc.goal)
+    for i in range(0, 5000, 250):
+        lab.push_samples("a", t[i:i + 250], st[i:i + 250], u[i:i + 250])
+        lab.flush()
+    n = lab.run_samples("a")
+    assert 500 <= n <= 1250 and lab._runs["a"].t[-1] == t[-1]
+    segs = sum(h.points.shape[0] for name, h in nodes(server).items() if name.startswith("/runs/0/traj/") and h.visible)
+    assert segs == n - 1
+    lab.close()

@@ -118,7 +118,7 @@ def fig17_19(ctx: FigureContext) -> FigureOutput:
     duration = ctx.horizon(30.0, 10.0)
     files, metrics = [], {}
     runs17 = []
-    for Kd in (0.5, 2.0, 8.0):
+    for Kd in (1.5, 3.0, 8.0):  # stable for Kd > k v (NOTES 4); Kd = 0.5 diverges
         params = {"Kp": 1.0, "Kd": Kd}
         run = ctx.run(sc, "dd-linear", params, duration=duration)
         runs17.append((f"(13) Kp = 1, Kd = {Kd:g}", run))

@@ -755,3 +755,45 @@ def load_target(target: str, scen: str | None = None, index: int = 0, cell_size:
         sc = _validated({**sc.model_dump(), "start": list(start or sc.start), "goal": list(goal or sc.goal)},
                         str(target))
     return sc
+
+
+def map_rects(blocked: np.ndarray, resolution: float) -> list:
+    """Blocked cells (ny, nx) as axis-aligned rectangles (:class:`hpfviz.field.geometry.Rect`) [m]:
+    horizontal runs merged with identical runs on the rows above.  Their union is exactly the
+    blocked cells, so the exact-geometry collision checks of :mod:`hpfviz.sim` see map obstacles."""
+    from ..field.geometry import Rect
+
+    h = float(resolution)
+    out = []
+    active: dict[tuple[int, int], int] = {}  # (x0, x1) -> first row
+    ny = blocked.shape[0]
+    for iy in range(ny + 1):
+        runs = set()
+        if iy < ny:
+            row = np.concatenate([[False], blocked[iy], [False]]).astype(np.int8)
+            d = np.diff(row)
+            runs = set(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+        for run in list(active):
+            if run not in runs:
+                y0 = active.pop(run)
+                out.append(Rect(run[0] * h, y0 * h, (run[1] - run[0]) * h, (iy - y0) * h))
+        for run in runs:
+            active.setdefault(run, iy)
+    return out
+
+
+class MapGeometry:
+    """A duck-typed view of a scenario whose ``shapes()`` adds its map's blocked cells as
+    rectangles (see :func:`map_rects`); everything else is the scenario's.  Hand it to
+    ``hpfviz.sim.simulate`` / ``simulate_batch`` so collisions with map cells are detected."""
+
+    def __init__(self, scenario):
+        self._scenario = scenario
+        self._extra = [] if scenario.map is None else map_rects(scenario.map.load().blocked,
+                                                                scenario.map.load().resolution)
+
+    def shapes(self):
+        return self._scenario.shapes() + self._extra
+
+    def __getattr__(self, name):
+        return getattr(self._scenario, name)

@@ -1,0 +1,410 @@
+"""Batch studies: many start/goal pairs per controller, on every core or on a Dask cluster.
+
+Two kinds of study (:func:`plan`):
+
+* ``scen``: every line of a MovingAI ``.scen`` on its map: each line has its own start and goal,
+  so each line gets its own field solve; the ratio of the run's path length to the line's
+  optimal length (8-connected grid path, × cell size) is reported.
+* ``starts``: N random free starts (seeded; cell centres in the goal's connected component) to
+  the scenario's goal, on the scenario's own field (the robot displaced anywhere, as a
+  disturbance might: NOTES section 1, "usable everywhere").
+
+Tasks are plain dicts run by :func:`run_task` (picklable; the same function runs inline, in a
+process pool, or on Dask workers) and return one row per (pair, controller).  Map obstacles take
+part in the collision check through :class:`hpfviz.scenario.maps.MapGeometry`.
+:func:`run_batch` returns a :class:`BatchStudy`; :func:`success_map` draws which starts
+reached the goal.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import UserError
+
+STATUSES = ("reached", "collided", "timeout", "unreachable")
+DEFAULT_DURATION_S = 200.0
+TIME_CONSTANT_S = 7.0
+"""c = L / sqrt(K) of NOTES section 2: without an explicit K the raw gain is K = (L / 7 s)^2."""
+
+
+# ------------------------------------------------------------------ planning
+@dataclass
+class Plan:
+    """What to run: ``tasks`` (dicts for :func:`run_task`), the study ``mode``, the controllers
+    and their resolved params, the horizon."""
+
+    mode: str
+    scenario: Any
+    controllers: list[str]
+    params: dict[str, dict]
+    tasks: list[dict]
+    duration: float
+    dt: float | None
+    pairs: int
+    notes: list[str] = field(default_factory=list)
+
+
+def auto_params(scenario, controllers: list[str], params: dict) -> tuple[dict[str, dict], list[str]]:
+    """Per-controller params: the user's, plus K = (L / 7 s)^2 for controllers with a raw gain K
+    when the user gave neither K nor a unit scaling (L = the larger world side [m])."""
+    from ..control import get_controller
+
+    out, notes = {}, []
+    L = max(scenario.world.width, scenario.world.height)
+    for c in controllers:
+        p = dict(params)
+        fields = get_controller(c).Params.model_fields
+        if "K" in fields and "K" not in p and p.get("scaling", "raw") == "raw":
+            p["K"] = round((L / TIME_CONSTANT_S) ** 2, 4)
+            notes.append(f"{c}: raw gain K = (L / 7 s)^2 = {p['K']:g} m^2/s^2 for L = {L:g} m (pass --param K=... to override)")
+        out[c] = {k: v for k, v in p.items() if k in fields}
+        unknown = set(p) - set(fields)
+        if unknown and len(controllers) == 1:
+            raise UserError(f"controller {c} has no parameter(s) {', '.join(sorted(unknown))}; "
+                            f"accepted: {', '.join(fields)}")
+    return out, notes
+
+
+def random_free_starts(scenario, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` distinct free cell centres (n, 2) [m] in the goal's connected free component, drawn
+    with ``numpy.random.default_rng(seed)`` (all of them if fewer exist)."""
+    from scipy import ndimage
+
+    blocked = scenario.occupancy()
+    grid = scenario.grid()
+    labels, _ = ndimage.label(~blocked)
+    gy, gx = grid.cell_of(np.array([scenario.goal]))[0]
+    comp = labels == labels[gy, gx] if labels[gy, gx] else ~blocked
+    comp[gy, gx] = False
+    iy, ix = np.nonzero(comp)
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(len(iy), size=min(int(n), len(iy)), replace=False)
+    h = grid.resolution
+    return np.column_stack([(ix[pick] + 0.5) * h, (iy[pick] + 0.5) * h])
+
+
+def plan(scenario, controllers: list[str], params: dict | None = None, scen: str | None = None,
+         starts: int = 100, seed: int = 0, workers: int = 1, duration: float | None = None,
+         dt: float | None = None, limit: int | None = None) -> Plan:
+    """Build the task list (see the module docstring).  ``limit`` keeps the first lines of a scen."""
+    from ..control import get_controller
+    from ..scenario.maps import check_scen_fits, load_scen
+
+    if not controllers:
+        raise UserError("no controllers given")
+    for c in controllers:
+        get_controller(c)  # UserError naming the accepted ones
+    resolved, notes = auto_params(scenario, controllers, dict(params or {}))
+    duration = float(DEFAULT_DURATION_S if duration is None else duration)
+    sc_json = scenario.model_dump_json()
+    common = {"scenario": sc_json, "controllers": controllers, "params": resolved, "duration": duration, "dt": dt}
+    tasks = []
+    if scen is not None:
+        if scenario.map is None:
+            raise UserError("--scen needs a scenario over a MovingAI map (pass the .map file as SCENARIO)")
+        occ = scenario.map.load()
+        entries = load_scen(scen)[:limit] if limit else load_scen(scen)
+        c = occ.resolution
+        for i, e in enumerate(entries):
+            check_scen_fits(e, occ, scen)
+            tasks.append({**common, "mode": "scen", "index": i, "line": e.line, "starts": [e.start_xy(c)],
+                          "goal": e.goal_xy(c), "optimal_m": e.optimal_length * c})
+        mode, pairs = "scen", len(entries)
+        notes += _centre_notes(scenario, tasks)
+    else:
+        if starts < 1:
+            raise UserError(f"--starts must be >= 1, got {starts}")
+        pts = random_free_starts(scenario, starts, seed)
+        chunks = np.array_split(np.arange(len(pts)), max(1, min(len(pts), 4 * max(1, workers))))
+        for ch in chunks:
+            if len(ch):
+                tasks.append({**common, "mode": "starts", "index": int(ch[0]), "indices": ch.tolist(),
+                              "starts": pts[ch].tolist(), "goal": list(scenario.goal), "optimal_m": None})
+        mode, pairs = "starts", len(pts)
+    return Plan(mode, scenario, list(controllers), resolved, tasks, duration, dt, pairs, notes)
+
+
+def _centre_notes(scenario, tasks) -> list[str]:
+    """Warn when .scen cell centres are not grid-cell centres: the field's goal cell carries zero
+    guidance, so robots stop where they enter it, up to half a grid cell from the goal point."""
+    grid = scenario.grid()
+    h = grid.resolution
+    pts = np.array([t["goal"] for t in tasks] + [t["starts"][0] for t in tasks])
+    off = np.abs((pts / h - 0.5) - np.round(pts / h - 0.5)).max() if len(pts) else 0.0
+    if off > 1e-6:
+        return [f"scen cell centres are not grid-cell centres at resolution {h:g} m; robots stop up to half a "
+                "cell from the goal - use a resolution of cell_size / k with k odd"]
+    return []
+
+
+# ------------------------------------------------------------------ one task (runs anywhere)
+_CACHE: dict[str, Any] = {}
+
+
+def _scenario(sc_json: str):
+    from ..scenario import Scenario
+
+    if ("sc", sc_json) not in _CACHE:
+        _CACHE.clear() if len(_CACHE) > 16 else None
+        _CACHE[("sc", sc_json)] = Scenario.model_validate_json(sc_json)
+    return _CACHE[("sc", sc_json)]
+
+
+def _field(sc, key: str):
+    from ..field import solve_field
+
+    if ("f", key) not in _CACHE:
+        _CACHE[("f", key)] = solve_field(sc)
+    return _CACHE[("f", key)]
+
+
+def run_task(task: dict) -> list[dict]:
+    """Run one task: every controller from every start of the task.  Returns one row per
+    (start, controller): ``index``, ``controller``, ``start``, ``goal``, ``status`` (one of
+    :data:`STATUSES`), ``settling_time_s``, ``path_length_m``, ``optimal_m``, ``path_ratio``,
+    ``min_clearance_m``, ``t_end_s``."""
+    from ..scenario.maps import MapGeometry
+    from ..sim import simulate_batch
+
+    base = _scenario(task["scenario"])
+    starts = np.asarray(task["starts"], dtype=float)
+    goal = tuple(task["goal"])
+    indices = task.get("indices", [task["index"]] * len(starts))
+    if task["mode"] == "scen":
+        sc = base.model_copy(update={"start": tuple(starts[0]), "goal": goal})
+        try:
+            fld = _field(sc, task["scenario"] + repr((tuple(starts[0]), goal)))
+        except (UserError, ValueError) as exc:  # start or goal blocked / unreachable
+            return [_row(task, indices[0], c, starts[0], goal, "unreachable", note=str(exc).split(";")[0])
+                    for c in task["controllers"]]
+    else:
+        sc = base
+        fld = _field(sc, task["scenario"])
+    view = MapGeometry(sc)
+    rows = []
+    for c in task["controllers"]:
+        res = simulate_batch(view, starts, [(c, task["params"].get(c, {}))], field=fld,
+                             duration=task["duration"], dt=task["dt"])
+        for j in range(len(starts)):
+            rows.append(_row(task, indices[j], c, starts[j], goal, str(res.status[0, j]),
+                             settling=res.settling_time_s[0, j], path=res.path_length_m[0, j],
+                             clearance=res.min_clearance_m[0, j], t_end=res.t_end_s[0, j]))
+    return rows
+
+
+def _row(task, index, controller, start, goal, status, settling=math.nan, path=math.nan, clearance=math.nan,
+         t_end=math.nan, note=None) -> dict:
+    def f(v):
+        v = float(v)
+        return None if not math.isfinite(v) else v
+
+    opt = task.get("optimal_m")
+    ratio = f(path) / opt if status == "reached" and opt and f(path) is not None else None
+    row = {"index": int(index), "controller": controller, "start": [float(start[0]), float(start[1])],
+           "goal": [float(goal[0]), float(goal[1])], "status": status, "settling_time_s": f(settling),
+           "path_length_m": f(path), "optimal_m": opt, "path_ratio": ratio, "min_clearance_m": f(clearance),
+           "t_end_s": f(t_end)}
+    if task.get("line") is not None:
+        row["line"] = task["line"]
+    if note:
+        row["note"] = note
+    return row
+
+
+# ------------------------------------------------------------------ running
+@dataclass
+class ControllerSummary:
+    """Per-controller outcome of a study; rates are fractions of ``runs``."""
+
+    controller: str
+    params: dict
+    runs: int
+    success_rate: float
+    collision_rate: float
+    timeout_rate: float
+    unreachable: int
+    median_settling_time_s: float | None
+    median_path_ratio: float | None
+    mean_path_ratio: float | None
+
+    def line(self) -> str:
+        def g(v, unit=""):
+            return "n/a" if v is None else f"{v:.3g}{unit}"
+
+        return (f"{self.controller:<16} runs {self.runs:>5}  success {100 * self.success_rate:5.1f}%  "
+                f"collision {100 * self.collision_rate:5.1f}%  timeout {100 * self.timeout_rate:5.1f}%  "
+                f"median Ts {g(self.median_settling_time_s, ' s')}  path/optimal median {g(self.median_path_ratio)}"
+                + (f"  ({self.unreachable} unreachable)" if self.unreachable else ""))
+
+
+@dataclass
+class BatchStudy:
+    """Result of :func:`run_batch`: ``rows`` (one per pair and controller, sorted), ``summary``
+    per controller, the study ``mode``, the ``backend`` ("inline" | "processes" | "dask"),
+    ``workers``, ``wall_s``, and ``notes`` (e.g. automatic gains)."""
+
+    mode: str
+    rows: list[dict]
+    summary: dict[str, ControllerSummary]
+    backend: str
+    workers: int
+    wall_s: float
+    duration: float
+    notes: list[str] = field(default_factory=list)
+
+    def to_json(self, rows: bool = True) -> dict:
+        out = {"mode": self.mode, "backend": self.backend, "workers": self.workers, "wall_s": self.wall_s,
+               "duration_s": self.duration, "notes": self.notes,
+               "summary": {k: vars(v) for k, v in self.summary.items()}}
+        if rows:
+            out["rows"] = self.rows
+        return out
+
+
+def summarise(rows: list[dict], params: dict[str, dict]) -> dict[str, ControllerSummary]:
+    out = {}
+    for c in dict.fromkeys(r["controller"] for r in rows):
+        rs = [r for r in rows if r["controller"] == c]
+        n = len(rs)
+        st = [r["status"] for r in rs]
+        ts = [r["settling_time_s"] for r in rs if r["status"] == "reached" and r["settling_time_s"] is not None]
+        ratios = [r["path_ratio"] for r in rs if r["path_ratio"] is not None]
+        out[c] = ControllerSummary(
+            controller=c, params=params.get(c, {}), runs=n,
+            success_rate=st.count("reached") / n, collision_rate=st.count("collided") / n,
+            timeout_rate=st.count("timeout") / n, unreachable=st.count("unreachable"),
+            median_settling_time_s=float(np.median(ts)) if ts else None,
+            median_path_ratio=float(np.median(ratios)) if ratios else None,
+            mean_path_ratio=float(np.mean(ratios)) if ratios else None,
+        )
+    return out
+
+
+def default_workers() -> int:
+    """Every core this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def run_batch(p: Plan, workers: int | None = None, scheduler: str | None = None, client=None,
+              progress: bool = True) -> BatchStudy:
+    """Run a :class:`Plan`: inline (``workers=1``), in a process pool (``workers`` > 1, default
+    every core), or on a Dask cluster (``scheduler`` address or a ``client``)."""
+    from tqdm import tqdm
+
+    workers = default_workers() if workers is None else int(workers)
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    t0 = time.perf_counter()
+    rows: list[dict] = []
+    bar = tqdm(total=len(p.tasks) and sum(len(t["starts"]) for t in p.tasks), desc=f"batch ({p.mode})",
+               unit="pair", disable=not progress)
+    if scheduler is not None or client is not None:
+        backend = "dask"
+        rows = _run_dask(p.tasks, scheduler, client, bar)
+        workers = _dask_workers(scheduler, client)
+    elif workers == 1 or len(p.tasks) == 1:
+        backend, workers = "inline", 1
+        for t in p.tasks:
+            rows += run_task(t)
+            bar.update(len(t["starts"]))
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        backend = "processes"
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futs = {pool.submit(run_task, t): t for t in p.tasks}
+            for fut in as_completed(futs):
+                rows += fut.result()
+                bar.update(len(futs[fut]["starts"]))
+    bar.close()
+    rows.sort(key=lambda r: (p.controllers.index(r["controller"]), r["index"]))
+    return BatchStudy(p.mode, rows, summarise(rows, p.params), backend, workers, time.perf_counter() - t0,
+                      p.duration, list(p.notes))
+
+
+def _run_dask(tasks, scheduler, client, bar) -> list[dict]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise UserError("--scheduler needs dask.distributed: pip install 'hpfviz[dask]'") from None
+    own = client is None
+    if own:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UserError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+    try:
+        futs = client.map(run_task, tasks, pure=False)
+        index = {f.key: t for f, t in zip(futs, tasks)}
+        rows = []
+        for fut in as_completed(futs):
+            rows += fut.result()
+            bar.update(len(index[fut.key]["starts"]))
+        return rows
+    finally:
+        if own:
+            client.close()
+
+
+def _dask_workers(scheduler, client) -> int:
+    try:
+        if client is not None:
+            return len(client.scheduler_info().get("workers", {}))
+    except Exception:  # informational only
+        pass
+    return 0
+
+
+# ------------------------------------------------------------------ success map
+STATUS_COLORS = {"reached": "#2ca02c", "collided": "#d62728", "timeout": "#ff7f0e", "unreachable": "#7f7f7f"}
+
+
+def success_map(study: BatchStudy, scenario, path) -> list:
+    """Figure: one panel per controller, the layout with every start coloured by its outcome
+    (reached green, collided red, timeout orange, unreachable grey); the goal as a star (for a
+    .scen study the goals differ per line and are not drawn).  Writes ``path`` (PNG/SVG by suffix)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ..export import occupancy_image
+
+    ctrls = list(study.summary)
+    n = len(ctrls)
+    fig = Figure(figsize=(4.2 * n, 4.4), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    w = scenario.world.width
+    for i, c in enumerate(ctrls):
+        ax = fig.add_subplot(1, n, i + 1)
+        occupancy_image(ax, scenario)
+        rs = [r for r in study.rows if r["controller"] == c]
+        ms = max(2.0, min(30.0, 0.6 * (72 * 4.0 * scenario.grid().resolution / w) ** 2 * 4))
+        for status, colour in STATUS_COLORS.items():
+            pts = np.array([r["start"] for r in rs if r["status"] == status]).reshape(-1, 2)
+            if len(pts):
+                ax.scatter(pts[:, 0], pts[:, 1], s=ms, c=colour, marker="s", lw=0, label=f"{status} ({len(pts)})")
+        if study.mode == "starts":
+            ax.plot(*scenario.goal, "*", color="gold", mec="k", ms=13)
+        s = study.summary[c]
+        ax.set_title(f"{c}: {100 * s.success_rate:.0f}% reach", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.legend(fontsize=6, loc="upper right", framealpha=0.85)
+    fig.suptitle(f"success map: which starts reach the goal ({study.mode} study, horizon {study.duration:g} s)",
+                 fontsize=10)
+    fig.savefig(path)
+    return [path]
+
+
+__all__ = ["BatchStudy", "ControllerSummary", "Plan", "plan", "random_free_starts", "run_batch", "run_task",
+           "success_map", "summarise", "auto_params", "default_workers"]

@@ -46,8 +46,11 @@ async function openSession() {
   const share = `${location.origin}/?session=${info.id}`;
   $("share").innerHTML = `share: <a href="${share}">${share}</a> · <a href="${share}&mode=view">view only</a>`;
   $("save-link").href = `/api${sess("/export/scenario")}`;
-  if (info.viser_port) $("viser").src = `${location.protocol}//${location.hostname}:${info.viser_port}/`;
-  else $("viser").replaceWith(Object.assign(document.createElement("p"), { textContent: "3D scene disabled on this server." }));
+  // ?viser=off: 2D editor only (slow machines); ?viser_host=NAME: load the scene from another host
+  // name -- a different site gets its own renderer process, so a slow WebGL scene never stalls the editor
+  const off = params.get("viser") === "off";
+  if (info.viser_port && !off) $("viser").src = `${location.protocol}//${params.get("viser_host") || location.hostname}:${info.viser_port}/`;
+  else $("viser").replaceWith(Object.assign(document.createElement("p"), { textContent: off ? "3D scene off (?viser=off)." : "3D scene disabled on this server." }));
   await loadScenario();
   listen();
   refreshField();
@@ -250,6 +253,7 @@ function renderRuns() {
 // ---------------------------------------------------------------------------------- wiring
 const editor = new Editor($("editor"), { onChange: onEdit });
 editor.readOnly = viewOnly;
+state.editor = editor;
 document.querySelectorAll("button.tool").forEach((b) => b.addEventListener("click", () => {
   document.querySelectorAll("button.tool").forEach((x) => x.classList.toggle("active", x === b));
   editor.setTool(b.dataset.tool);

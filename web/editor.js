@@ -168,7 +168,7 @@ export class Editor {
     else if (d.kind === "create") {
       const o = sc.obstacles[d.index], [x0, y0] = d.from;
       if (o.kind === "rect") Object.assign(o, { x: Math.min(x0, p[0]), y: Math.min(y0, p[1]),
-        w: Math.max(1e-3, Math.abs(p[0] - x0)), h: Math.max(1e-3, Math.abs(p[1] - y0)) });
+        w: Math.max(1e-3, +Math.abs(p[0] - x0).toFixed(4)), h: Math.max(1e-3, +Math.abs(p[1] - y0).toFixed(4)) });
       else o.r = Math.max(1e-3, +Math.hypot(p[0] - x0, p[1] - y0).toFixed(4));
       this.draw(); return;   // a shape is sent when the drag ends
     } else if (d.kind === "move") {
@@ -182,7 +182,8 @@ export class Editor {
         let x0 = o.x, y0 = o.y, x1 = o.x + o.w, y1 = o.y + o.h;
         if (d.id[1] === "l") x0 = p[0]; else x1 = p[0];   // id: [lower|upper][left|right]
         if (d.id[0] === "l") y0 = p[1]; else y1 = p[1];
-        Object.assign(o, { x: Math.min(x0, x1), y: Math.min(y0, y1), w: Math.max(1e-3, Math.abs(x1 - x0)), h: Math.max(1e-3, Math.abs(y1 - y0)) });
+        Object.assign(o, { x: Math.min(x0, x1), y: Math.min(y0, y1),
+          w: Math.max(1e-3, +Math.abs(x1 - x0).toFixed(4)), h: Math.max(1e-3, +Math.abs(y1 - y0).toFixed(4)) });
       } else if (o.kind === "circle") o.r = Math.max(1e-3, +Math.hypot(p[0] - o.x, p[1] - o.y).toFixed(4));
       else o.points[d.id] = p;
       sc.obstacles[this.selected] = o;

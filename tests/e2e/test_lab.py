@@ -1,0 +1,206 @@
+"""End to end in headless Chromium: a real ``hpfviz serve`` subprocess, the page, the viser iframe.
+
+Draw an obstacle on the canvas -> the field changes (API + status line + canvas pixels); run two
+controllers -> both trajectories (API + canvas) and the viser plots; a bad edit (goal inside an
+obstacle) -> the error is shown and the layout is kept.  Small scene (40x40 cells), 800x600.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+pytestmark = pytest.mark.e2e
+
+CHROMIUM = shutil.which("chromium")
+ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+SCENARIO = {
+    "name": "e2e-room",
+    "world": {"width": 4.0, "height": 4.0, "resolution": 0.1},
+    "obstacles": [{"kind": "rect", "x": 1.6, "y": 0.0, "w": 0.3, "h": 2.2}],
+    "start": [0.6, 0.6],
+    "goal": [3.4, 3.4],
+    "robot": {"kind": "point", "mass": 1.0},
+}
+SHOT = Path(os.environ.get("HPFVIZ_E2E_SHOT", "/tmp/hpfviz-e2e.png"))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    if CHROMIUM is None:
+        pytest.skip("Debian's chromium is not installed (apt-get install chromium); e2e tests need it")
+    scen = tmp_path_factory.mktemp("e2e") / "room.json"
+    scen.write_text(json.dumps(SCENARIO))
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hpfviz", "serve", "--port", str(port), "--scenario", str(scen), "--max-sessions", "4"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.3)
+        if proc.poll() is not None:
+            pytest.fail(f"hpfviz serve exited: {proc.stdout.read()}")
+    else:
+        proc.kill()
+        pytest.fail("hpfviz serve did not come up within 60 s")
+    yield url
+    proc.terminate()
+    try:
+        out, _ = proc.communicate(timeout=15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    assert proc.returncode in (0, -15), out
+
+
+@pytest.fixture(scope="module")
+def browser(server):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        yield b
+        b.close()
+
+
+def world_to_page(page, x: float, y: float) -> tuple[float, float]:
+    """Page coordinates [CSS px] of world point (x, y) [m] on the editor canvas."""
+    return tuple(page.evaluate(
+        """([x, y]) => { const ed = window.hpfviz.editor, c = ed.canvas, r = c.getBoundingClientRect();
+             const [px, py] = ed.toPx([x, y]);
+             return [r.left + px * r.width / c.width, r.top + py * r.height / c.height]; }""", [x, y]))
+
+
+def drag(page, a, b, steps=8):
+    page.mouse.move(*world_to_page(page, *a))
+    page.mouse.down()
+    page.mouse.move(*world_to_page(page, *b), steps=steps)
+    page.mouse.up()
+
+
+def api(server, page, path):
+    sid = page.evaluate("window.hpfviz.sid")
+    return httpx.get(f"{server}/api/sessions/{sid}{path}", timeout=30).json()
+
+
+def canvas_color_count(page, rgb, tol=40) -> int:
+    return page.evaluate(
+        """([r, g, b, tol]) => { const c = window.hpfviz.editor.canvas, d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+             let n = 0; for (let i = 0; i < d.length; i += 4)
+               if (Math.abs(d[i]-r) < tol && Math.abs(d[i+1]-g) < tol && Math.abs(d[i+2]-b) < tol) n++;
+             return n; }""", [*rgb, tol])
+
+
+def test_draw_run_and_bad_input(server, browser):
+    page = browser.new_page(viewport={"width": 800, "height": 600})
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.set_default_timeout(60_000)
+    # the scene from "localhost", the page from 127.0.0.1: two sites, two renderer processes, so
+    # software WebGL in the iframe does not stall the editor's pointer events
+    page.goto(server + "/?viser_host=localhost")
+    page.wait_for_function("document.querySelector('#status').textContent.includes('field rev 0')", timeout=90_000)
+    field0 = api(server, page, "/field?size=20")
+    assert field0["revision"] == 0
+
+    # -- draw a rectangle on the canvas: the scenario and the field change ------------------
+    page.click("button[data-tool=rect]")
+    drag(page, (2.6, 1.0), (3.4, 1.8))
+    page.wait_for_function("document.querySelector('#status').textContent.includes('field rev 1')", timeout=90_000)
+    sc = api(server, page, "/scenario")
+    assert len(sc["obstacles"]) == 2
+    new = sc["obstacles"][1]
+    assert new["kind"] == "rect" and abs(new["x"] - 2.6) < 0.11 and abs(new["w"] - 0.8) < 0.21
+    field1 = api(server, page, "/field?size=20")
+    assert field1["revision"] == 1 and field1["potential"] != field0["potential"]
+    # the new rectangle's cells are blocked (null) in the preview: x in [2.6, 3.4] -> columns 13..16
+    assert all(field1["potential"][row][14] is None for row in (5, 6, 7, 8))
+    assert field0["potential"][6][14] is not None
+
+    # -- run two controllers -------------------------------------------------------------------
+    page.fill("#duration", "20")
+    page.fill("#speed", "0")
+    for d in page.locator("details.ctrl").all():
+        box = d.locator("input.pick")
+        want = d.get_attribute("data-name") in ("nadf", "kinematic")
+        if box.is_checked() != want:
+            box.click()
+    page.click("#run")
+    page.wait_for_function(
+        "document.querySelectorAll('#runs tbody tr').length === 2 && [...document.querySelectorAll('#runs tbody tr')]"
+        ".every(tr => !['running', 'queued'].includes(tr.dataset.status))", timeout=120_000)
+    runs = api(server, page, "/runs")["runs"]
+    assert sorted(r["controller"] for r in runs) == ["kinematic", "nadf"]
+    assert all(r["status"] in ("reached", "timeout", "collided") for r in runs)
+    page.wait_for_function("Object.values(window.hpfviz.trajectories).filter(t => t.points.length > 2).length === 2")
+    colors = [r["color"] for r in runs]
+    for c in colors:  # each trajectory is drawn on the canvas in its colour
+        rgb = [int(c[i:i + 2], 16) for i in (1, 3, 5)]
+        assert canvas_color_count(page, rgb, tol=12) > 20, c
+
+    # -- the viser scene: canvas present, plots present after the runs ----------------------------
+    frame = page.frame_locator("#viser")
+    frame.locator("canvas").first.wait_for(timeout=120_000)
+    frame.get_by_role("tab", name="Plots").click(timeout=120_000)
+    frame.locator(".uplot").first.wait_for(timeout=120_000)
+    assert frame.locator(".uplot").count() >= 1
+
+    # -- bad input: the goal dropped inside the new obstacle is refused, the layout is kept ------
+    page.click("button[data-tool=goal]")
+    page.mouse.click(*world_to_page(page, 3.0, 1.4))
+    page.wait_for_selector("#error:not([hidden])", timeout=30_000)
+    assert "goal" in page.inner_text("#error-text")
+    assert api(server, page, "/scenario")["goal"] == [3.4, 3.4]
+    page.wait_for_function("JSON.stringify(window.hpfviz.editor.scenario.goal) === '[3.4,3.4]'")
+
+    page.screenshot(path=str(SHOT), timeout=120_000)
+    assert not errors, errors
+    page.close()
+
+
+def test_sessions_are_isolated_and_shareable(server, browser):
+    a = browser.new_page(viewport={"width": 800, "height": 600})
+    a.goto(server + "/?viser=off")
+    a.wait_for_function("window.hpfviz && window.hpfviz.sid && window.hpfviz.scenario", timeout=90_000)
+    b = browser.new_page(viewport={"width": 800, "height": 600})  # a new tab: a new session
+    b.goto(server + "/?viser=off")
+    b.wait_for_function("window.hpfviz && window.hpfviz.sid && window.hpfviz.scenario", timeout=90_000)
+    sa, sb = a.evaluate("window.hpfviz.sid"), b.evaluate("window.hpfviz.sid")
+    assert sa != sb
+    infos = [httpx.get(f"{server}/api/sessions/{s}", timeout=10).json() for s in (sa, sb)]
+    assert infos[0]["viser_port"] != infos[1]["viser_port"]
+    a.click("button[data-tool=circle]")
+    drag(a, (3.0, 3.0), (3.0, 2.7))
+    a.wait_for_function("window.hpfviz.scenario.obstacles.length === 2", timeout=60_000)
+    assert len(api(server, b, "/scenario")["obstacles"]) == 1
+    # the teacher's link opens the same session in view mode
+    c = browser.new_page(viewport={"width": 800, "height": 600})
+    c.goto(f"{server}/?session={sa}&mode=view&viser=off")
+    c.wait_for_function("window.hpfviz && window.hpfviz.scenario && window.hpfviz.scenario.obstacles.length === 2",
+                        timeout=90_000)
+    assert c.evaluate("window.hpfviz.sid") == sa
+    assert c.locator("button[data-tool=rect]").is_disabled()
+    for p in (a, b, c):
+        p.close()

@@ -15,8 +15,7 @@ from .guidance import (
     ROUNDOFF,
     FieldStats,
     TraceBatch,
-    add_ghosts,
-    bilinear,
+    sample_reflected,
     cell_descent,
     trace_batch,
     unitize,
@@ -31,8 +30,8 @@ class Field:
 
     ``potential (ny, nx)`` the true harmonic V (dimensionless, NaN off ``free``);
     ``descent (ny, nx, 2)`` = -grad V per cell [1/m] (x, y components) from the flatness-
-    remedied field (see :mod:`hpfviz.field.flatness`), 0 on the goal cells, ghost values in
-    obstacle cells next to free space; ``blocked``/``free`` ``(ny, nx)`` bool; ``start``,
+    remedied field (see :mod:`hpfviz.field.flatness`), 0 on the goal cells and off ``free``
+    (walls are handled when sampling, :meth:`guidance`); ``blocked``/``free`` ``(ny, nx)`` bool; ``start``,
     ``goal`` (x, y) [m]; ``start_cells``/``goal_cells`` ``(ny, nx)`` bool terminal disks.
     """
 
@@ -61,8 +60,7 @@ class Field:
         ``unit=True`` returns unit vectors (0 where |grad V| = 0).  Points in obstacles or
         outside the world get the ghost / clamped nearest values, never NaN."""
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        g = bilinear(self.descent, self.grid.resolution, p)
-        g = np.nan_to_num(g)
+        g = np.nan_to_num(sample_reflected(self.descent, self.free, self.grid.resolution, p))
         return unitize(g) if unit else g
 
     def value(self, points) -> np.ndarray:
@@ -216,7 +214,7 @@ def solve(
         remedy=flatness if flat > 0 else "none", remedy_levels=levels,
         flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
     )
-    descent = add_ghosts(g, prob.domain)
+    descent = np.where(prob.domain[..., None], g, 0.0)
     descent[g_cells] = 0.0
     info.solve_s = time.perf_counter() - t0
     return Field(

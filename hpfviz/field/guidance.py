@@ -7,10 +7,9 @@ Pure numpy.  Conventions (NOTES §1):
   it is 0 (insulating); across a Dirichlet wall it is ``1 - V_i`` (the wall value).  With face
   conductances ``c`` (NAHPF) each face difference is weighted by ``c`` so the descent is the
   current density ``-Sigma grad V``; for unit conductance this is exactly ``-grad V``.
-* Obstacle cells next to the domain carry a *ghost* descent: the neighbour's vector with the
-  normal component reflected, so the bilinearly interpolated normal component vanishes on the
-  wall face (no flux into obstacles).  Cells touching the domain only diagonally reflect both
-  components.
+* Sampling between cells is bilinear; a stencil corner in an obstacle takes a *ghost* value:
+  its free partner's vector with the normal component reflected, so the interpolated normal
+  component vanishes on the wall face (no flux into obstacles) — see :func:`sample_reflected`.
 * ``descent := 0`` on the goal cells, so the goal is an exact equilibrium.
 """
 
@@ -76,52 +75,55 @@ def cell_descent(
     return g
 
 
-def add_ghosts(g: np.ndarray, domain: np.ndarray) -> np.ndarray:
-    """Fill non-domain cells next to the domain with reflected ghost vectors (module doc)."""
-    ny, nx = domain.shape
-    out = g.copy()
-    acc = np.zeros_like(g)
-    cnt = np.zeros(domain.shape)
+def sample_reflected(g: np.ndarray, free: np.ndarray, h: float, points: np.ndarray) -> np.ndarray:
+    """Bilinear samples of the per-cell vectors ``g (ny, nx, 2)`` at world ``points (N, 2)``
+    [m], with walls handled per query (NOTES §1, ghost gradient with reflected normal):
 
-    def shifted(a, dy, dx, fill):
-        r = np.full_like(a, fill)
-        ys = slice(max(dy, 0), ny + min(dy, 0))
-        yd = slice(max(-dy, 0), ny + min(-dy, 0))
-        xs = slice(max(dx, 0), nx + min(dx, 0))
-        xd = slice(max(-dx, 0), nx + min(-dx, 0))
-        r[yd, xd] = a[ys, xs]
-        return r  # r[iy, ix] = a[iy + dy, ix + dx]
-
-    for ddy, ddx, flip in ((0, 1, (-1, 1)), (0, -1, (-1, 1)), (1, 0, (1, -1)), (-1, 0, (1, -1))):
-        nb_in = shifted(domain, ddy, ddx, False)
-        nb_g = shifted(g, ddy, ddx, 0.0)
-        acc += np.where(nb_in[..., None], nb_g * np.array(flip), 0.0)
-        cnt += nb_in
-    need = ~domain & (cnt == 0)
-    if need.any():
-        acc_d = np.zeros_like(g)
-        cnt_d = np.zeros(domain.shape)
-        for ddy, ddx in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-            nb_in = shifted(domain, ddy, ddx, False)
-            nb_g = shifted(g, ddy, ddx, 0.0)
-            acc_d += np.where(nb_in[..., None], -nb_g, 0.0)
-            cnt_d += nb_in
-        acc = np.where(need[..., None], acc_d, acc)
-        cnt = np.where(need, cnt_d, cnt)
-    ghost = ~domain & (cnt > 0)
-    out[ghost] = acc[ghost] / cnt[ghost][:, None]
-    return out
+    each of the four stencil corners that is not ``free`` (an obstacle, an unreachable cell,
+    or outside the world) takes a ghost built from its partner corners on the query's side:
+    its x component is the horizontal partner's x reflected (the face between them is a wall;
+    else the vertical partner's x copied as a tangential component, else the diagonal's
+    reflected, else 0), and its y component likewise with the vertical partner.  So the interpolated normal component vanishes
+    on every wall face, also for walls one cell thin (a stored ghost cell could not serve both
+    sides).  Points are clamped to the world; NaN coordinates sample the lower-left corner.
+    """
+    ny, nx = free.shape
+    gp = np.zeros((ny + 2, nx + 2, 2))
+    gp[1:-1, 1:-1] = np.where(free[..., None], g, 0.0)
+    fp = np.zeros((ny + 2, nx + 2), dtype=bool)
+    fp[1:-1, 1:-1] = free
+    p = np.nan_to_num(np.atleast_2d(np.asarray(points, dtype=float)))
+    px = np.clip(p[:, 0], 0.0, nx * h)
+    py = np.clip(p[:, 1], 0.0, ny * h)
+    fx = px / h + 0.5  # fractional index in the padded array
+    fy = py / h + 0.5
+    i0 = np.clip(np.floor(fx).astype(np.int64), 0, nx)
+    j0 = np.clip(np.floor(fy).astype(np.int64), 0, ny)
+    tx = (fx - i0)[:, None]
+    ty = (fy - j0)[:, None]
+    idx = {"A": (j0, i0), "B": (j0, i0 + 1), "C": (j0 + 1, i0), "D": (j0 + 1, i0 + 1)}
+    v = {k: gp[jj, ii] for k, (jj, ii) in idx.items()}
+    f = {k: fp[jj, ii] for k, (jj, ii) in idx.items()}
+    partners = {"A": ("B", "C", "D"), "B": ("A", "D", "C"), "C": ("D", "A", "B"), "D": ("C", "B", "A")}
+    out = {}
+    for k, (hk, vk, dk) in partners.items():
+        fh, fv, fd = f[hk], f[vk], f[dk]
+        # x: normal to the face shared with the horizontal partner
+        gx = np.where(fh, -v[hk][:, 0], np.where(fv, v[vk][:, 0], np.where(fd, -v[dk][:, 0], 0.0)))
+        # y: normal to the face shared with the vertical partner
+        gy = np.where(fv, -v[vk][:, 1], np.where(fh, v[hk][:, 1], np.where(fd, -v[dk][:, 1], 0.0)))
+        out[k] = np.where(f[k][:, None], v[k], np.stack([gx, gy], axis=1))
+    return (out["A"] * (1 - tx) * (1 - ty) + out["B"] * tx * (1 - ty)
+            + out["C"] * (1 - tx) * ty + out["D"] * tx * ty)
 
 
 def bilinear(arr: np.ndarray, h: float, points: np.ndarray) -> np.ndarray:
-    """Bilinear samples of cell-centred ``arr (ny, nx, k)`` at world ``points (N, 2)`` [m];
-    points outside the world are clamped to the nearest cell centre."""
+    """Plain bilinear samples of cell-centred ``arr (ny, nx, k)`` at world ``points (N, 2)``
+    [m] (no wall treatment); points outside the world are clamped to the nearest centre."""
     ny, nx = arr.shape[:2]
-    p = np.atleast_2d(np.asarray(points, dtype=float))
+    p = np.nan_to_num(np.atleast_2d(np.asarray(points, dtype=float)))
     fx = np.clip(p[:, 0] / h - 0.5, 0.0, nx - 1.0)
     fy = np.clip(p[:, 1] / h - 0.5, 0.0, ny - 1.0)
-    fx = np.nan_to_num(fx)
-    fy = np.nan_to_num(fy)
     i0 = np.minimum(np.floor(fx).astype(np.int64), max(nx - 2, 0))
     j0 = np.minimum(np.floor(fy).astype(np.int64), max(ny - 2, 0))
     i1 = np.minimum(i0 + 1, nx - 1)

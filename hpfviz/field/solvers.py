@@ -81,15 +81,17 @@ def solve_amg(A, b, x0=None, tol=1e-10, progress=None, maxiter=500):
     def cb(xk):
         _progress(progress, len(res), float(res[-1]) / nb if res else float("nan"))
 
-    x = ml.solve(b, x0=x0, tol=tol, maxiter=maxiter, accel="cg", residuals=res, callback=cb if progress else None)
-    # pyamg's CG measures against its initial residual; make sure of |b - Ax| / |b| <= tol
-    it = max(len(res) - 1, 0)
-    for _ in range(5):
-        if rel_residual(A, b, x) <= tol:
-            break
-        r2: list[float] = []
-        x = ml.solve(b, x0=x, tol=tol * 0.1, maxiter=maxiter, accel="cg", residuals=r2)
-        it += max(len(r2) - 1, 0)
+    with threadpool_limits(limits=1, user_api="blas"):  # the Krylov loop's tiny BLAS calls too
+        x = ml.solve(b, x0=x0, tol=tol, maxiter=maxiter, accel="cg", residuals=res,
+                     callback=cb if progress else None)
+        # pyamg's CG measures against its initial residual; make sure of |b - Ax| / |b| <= tol
+        it = max(len(res) - 1, 0)
+        for _ in range(5):
+            if rel_residual(A, b, x) <= tol:
+                break
+            r2: list[float] = []
+            x = ml.solve(b, x0=x, tol=tol * 0.1, maxiter=maxiter, accel="cg", residuals=r2)
+            it += max(len(r2) - 1, 0)
     return x, dict(iterations=it, setup_s=setup)
 
 

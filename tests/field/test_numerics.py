@@ -1,0 +1,139 @@
+"""Mathematics of the discrete field: convergence order, maximum principle, flux, solvers."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from hpfviz.field import Grid, Problem, solve, solve_problem
+from hpfviz.field.problem import interior_faces
+
+
+def exact(x, y):
+    """A harmonic function on the unit square: Re exp(pi (x + i y)) / e^pi."""
+    return np.exp(np.pi * (x - 1.0)) * np.cos(np.pi * y)
+
+
+def manufactured(n, method):
+    """Dirichlet data from ``exact`` on the ring of boundary cells of an n x n unit square."""
+    h = 1.0 / n
+    grid = Grid(nx=n, ny=n, resolution=h)
+    xs, ys = grid.centers()
+    X, Y = np.meshgrid(xs, ys)
+    domain = np.ones((n, n), dtype=bool)
+    fixed = np.zeros((n, n), dtype=bool)
+    fixed[0, :] = fixed[-1, :] = fixed[:, 0] = fixed[:, -1] = True
+    fx, fy = interior_faces(domain)
+    prob = Problem(grid=grid, domain=domain, fixed=fixed, values=exact(X, Y), cx=fx * 1.0, cy=fy * 1.0)
+    V, info = solve_problem(prob, method=method, tol=1e-13)
+    return float(np.max(np.abs(V - exact(X, Y)))), info
+
+
+@pytest.mark.parametrize("method", ["direct", "gmg"])
+def test_second_order_convergence_to_a_harmonic_function(method):
+    errs = [manufactured(n, method)[0] for n in (16, 32, 64)]
+    ratios = [errs[0] / errs[1], errs[1] / errs[2]]
+    assert errs[-1] < 3e-5
+    # second order: the ratio per halving approaches 4 (observed order log2(ratio) -> 2)
+    assert 3.2 < ratios[0] < ratios[1] < 4.3, (errs, ratios)
+    assert np.log2(ratios[1]) > 1.85
+
+
+def neighbour_range(V, domain):
+    """min and max of the domain neighbours of every cell (inf/-inf where none)."""
+    ny, nx = V.shape
+    P = np.full((ny + 2, nx + 2), np.nan)
+    P[1:-1, 1:-1] = np.where(domain, V, np.nan)
+    nb = np.stack([P[:-2, 1:-1], P[2:, 1:-1], P[1:-1, :-2], P[1:-1, 2:]])
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # cells without domain neighbours
+        return np.nanmin(nb, axis=0), np.nanmax(nb, axis=0)
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+def test_discrete_maximum_principle(small_room, bc):
+    b, g, s, goal = small_room
+    f = solve(b, g, s, goal, bc=bc, method="direct")
+    V = f.potential[f.free]
+    assert V.min() >= -1e-14 and V.max() <= 1 + 1e-14
+    lo, hi = neighbour_range(f.potential, f.free)
+    if bc == "dirichlet":  # wall ghosts at 1 count as neighbours
+        hi = np.maximum(hi, 1.0)
+    interior = f.free & ~f.goal_cells & ~f.start_cells if bc == "neumann" else f.free & ~f.goal_cells
+    Vi = f.potential[interior]
+    assert np.all(Vi >= lo[interior] - 1e-12) and np.all(Vi <= hi[interior] + 1e-12)
+    # and it is not trivially flat: an interior cell strictly between its neighbours exists
+    assert np.any((Vi > lo[interior] + 1e-6) & (Vi < hi[interior] - 1e-6))
+
+
+def test_neumann_flux_out_of_start_equals_flux_into_goal(small_room):
+    b, g, s, goal = small_room
+    f = solve(b, g, s, goal, bc="neumann", method="gmg", tol=1e-12)
+    V = np.where(f.free, f.potential, np.nan)
+
+    def flux_out(cells):
+        tot = 0.0
+        for axis in (0, 1):
+            for shift in (1, -1):
+                nb = np.roll(V, shift, axis=axis)
+                nbc = np.roll(cells, shift, axis=axis)
+                nbfree = np.roll(f.free, shift, axis=axis)
+                m = cells & ~nbc & nbfree
+                # np.roll wraps: exclude the wrapped border
+                edge = np.zeros_like(m)
+                if axis == 0:
+                    edge[0 if shift == 1 else -1, :] = True
+                else:
+                    edge[:, 0 if shift == 1 else -1] = True
+                m &= ~edge
+                tot += np.nansum((V - nb)[m])
+        return tot
+
+    out_s = flux_out(f.start_cells)
+    into_g = -flux_out(f.goal_cells)
+    assert out_s > 0
+    assert abs(out_s - into_g) <= 1e-8 * out_s
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+def test_all_solvers_agree(bc):
+    from tests.field.conftest import room
+
+    b, g, s, goal = room(n=24, h=0.4)
+    ref = solve(b, g, s, goal, bc=bc, method="direct", flatness="none")
+    for m in ("amg", "sor", "gmg"):
+        f = solve(b, g, s, goal, bc=bc, method=m, tol=1e-12, flatness="none")
+        assert f.info.method == m and f.info.residual <= 1e-12
+        assert np.nanmax(np.abs(f.potential - ref.potential)) <= 1e-8, m
+
+
+@pytest.mark.parametrize("method,n", [("gmg", 80), ("amg", 40), ("sor", 40)])
+def test_warm_start_same_answer_fewer_iterations(method, n):
+    from tests.field.conftest import room
+
+    # gmg: n^2 > gmg.COARSEST cells, so the multigrid really iterates
+    b, g, s, goal = room(n=n, h=8.0 / n)
+    first = solve(b, g, s, goal, method=method, flatness="none")
+    b2 = b.copy()
+    c = n // 2  # nudge the box one cell to the right
+    assert b[c - 2 : c + 2, c - 3 : c + 1].all()
+    b2[c - 2 : c + 2, c - 3 : c + 1] = False
+    b2[c - 2 : c + 2, c - 2 : c + 2] = True
+    cold = solve(b2, g, s, goal, method=method, flatness="none")
+    warm = solve(b2, g, s, goal, method=method, warm=first, flatness="none")
+    assert warm.info.warm_started and not cold.info.warm_started
+    assert warm.info.iterations < cold.info.iterations
+    assert np.nanmax(np.abs(warm.potential - cold.potential)) <= 1e-8
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+def test_goal_drag_reuses_the_factorisation(small_room, bc):
+    b, g, s, goal = small_room
+    first = solve(b, g, s, goal, bc=bc, method="direct", terminal_radius=0.3)
+    assert not first.info.reused_factor
+    for new_goal in [(8.6, 5.0), (4.0, 9.0)]:
+        dragged = solve(b, g, s, new_goal, bc=bc, method="direct", warm=first, terminal_radius=0.3)
+        fresh = solve(b, g, s, new_goal, bc=bc, method="gmg", tol=1e-13, terminal_radius=0.3)
+        assert dragged.info.reused_factor and dragged.info.setup_s == 0.0
+        assert dragged.info.residual < 1e-12
+        assert np.nanmax(np.abs(dragged.potential - fresh.potential)) <= 1e-9

@@ -331,8 +331,15 @@ class LabScene:
 
         @server.on_client_connect
         def _(client) -> None:  # fit the view to this client's canvas
+            connected = time.monotonic()
             with self._lock:
                 self._camera_to(client)
+
+            @client.camera.on_update
+            def _(cam) -> None:
+                # the first reports can carry the client's default pose (VISER.md 2): skip 1 s
+                if time.monotonic() - connected > 1.0:
+                    self._snap_top_down(cam)
 
         self._stop = threading.Event()
         self._ticker = None
@@ -362,6 +369,8 @@ class LabScene:
             self.metrics_md = gui.add_markdown("")
         with view_tab:
             self.view_button = gui.add_button("3D view", icon=viser.Icon.CUBE)
+            self.lock_check = gui.add_checkbox(
+                "lock top-down", False, hint="2D view: snap the camera back to straight down after an orbit")
             self.heatmap_check = gui.add_checkbox("heat map", True)
             self.scale_dropdown = gui.add_dropdown("colour scale", ("linear", "equalised"), initial_value="linear")
             self.arrows_check = gui.add_checkbox("arrows", True)
@@ -566,24 +575,25 @@ class LabScene:
         nx, ny, h = int(g.nx), int(g.ny), float(g.resolution)
         pot = np.asarray(field.potential, dtype=float)
         free = np.asarray(getattr(field, "free", np.isfinite(pot)), dtype=bool)
-        filled = fill_nan_nearest(np.where(free, pot, np.nan))
         with self._lock:
             if self._scenario is not scenario:
                 self.set_layout(scenario)
             self._field = field
-            new_grid = self._grid != (nx, ny, h)
-            self._grid = (nx, ny, h)
-            self._potential_filled = filled
-            self._height = cm.normalise(filled, self.scale_dropdown.value)
-            if new_grid:
+            if self._grid != (nx, ny, h):
                 self.spacing_slider.max = max(2, max(nx, ny) // 4)
+            self._grid = (nx, ny, h)
             self._draw_arrows(field)  # first: an edit's new arrows are what the user waits for
             self._draw_heatmap(field)
+        filled = fill_nan_nearest(np.where(free, pot, np.nan))  # off the lock: pushes go on meanwhile
+        with self._lock:
+            if self._field is not field:
+                return  # a newer field arrived meanwhile; it draws the rest
+            self._potential_filled = filled
+            self._height = cm.normalise(filled, self.scale_dropdown.value)
             self._surface_stale = True
             if self._mode == "3d":
                 self._draw_surface()
-            self._rederive_all()  # energy (K V) and heights depend on the field
-            self._restyle_all()
+            self._restyle_all()  # energy (K V) and the heights depend on the field
         if self.streamlines_check.value:
             self._start_streamlines()
 
@@ -747,6 +757,22 @@ class LabScene:
         ic.up = (0.0, 0.0, 1.0)
         for client in list(self.server.get_clients().values()):
             self._camera_to(client)
+
+    def _snap_top_down(self, cam) -> None:
+        """Keep the 2D view straight down when "lock top-down" is ticked (viser has no rotation
+        lock: left-drag always orbits).  Pan and zoom are kept: the camera returns above its
+        look-at point at its current distance.  Tolerance 0.5 deg (VISER.md 2)."""
+        if self._mode != "2d" or not self.lock_check.value:
+            return
+        pos, look = np.asarray(cam.position, float), np.asarray(cam.look_at, float)
+        off = pos - look
+        d = float(np.linalg.norm(off))
+        if d <= 0 or math.degrees(math.acos(min(1.0, max(-1.0, off[2] / d)))) <= 0.5:
+            return
+        target = np.array([look[0], look[1] - 1e-3 * d, look[2] + d])
+        cam.position = target  # moves look_at by the same offset: reset it after
+        cam.look_at = look
+        cam.up_direction = (0.0, 0.0, 1.0)
 
     def _camera_to(self, client) -> None:
         try:

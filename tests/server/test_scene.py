@@ -565,3 +565,24 @@ def test_history_is_thinned_beyond_max_samples(server, empty):
     segs = sum(h.points.shape[0] for name, h in nodes(server).items() if name.startswith("/runs/0/traj/") and h.visible)
     assert segs == n - 1
     lab.close()
+
+
+def test_top_down_lock_snaps_an_orbited_camera_back():
+    from types import SimpleNamespace
+
+    s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    lab = LabScene(s, flush_hz=0)
+    try:
+        cam = SimpleNamespace(position=np.array([5.0, -20.0, 20.0]), look_at=np.array([4.0, 5.0, 0.0]),
+                              up_direction=None)
+        lab._snap_top_down(cam)
+        assert np.allclose(cam.position, [5.0, -20.0, 20.0])  # lock off: untouched
+        lab.lock_check.value = True
+        lab._snap_top_down(cam)
+        off = cam.position - cam.look_at
+        d = math.sqrt(1.0 + 25.0**2 + 20.0**2)  # |position - look_at| before the snap
+        assert np.allclose(cam.look_at, [4.0, 5.0, 0.0]) and np.linalg.norm(off) == pytest.approx(d, rel=1e-5)
+        assert math.degrees(math.acos(off[2] / np.linalg.norm(off))) < 0.5  # straight down, zoom kept
+    finally:
+        lab.close()
+        s.stop()

@@ -19,8 +19,10 @@ speed v (see :mod:`.dd_linear`): (16) commands reverse, and damping |v| would ru
   at most 1.1 mm from the kinematic path: the paper's claim holds, as a crawl.
 - ``practical`` = unit field a = 1, Kp 2, Kd 4 (so 0.5 m/s cruise), k_theta 4: reaches the
   goal in ~29 s, min clearance 0.31 m, at most 0.45 m from the kinematic path (it cuts the
-  corners of the S-route).  With the paper's k_theta = 1 at this speed it collides (t ~ 10 s):
-  at practical speeds the heading gain must be raised (NOTES section 4).
+  corners of the S-route).  With the paper's k_theta = 1 at this speed it leaves the path and
+  runs into an obstacle at t ~ 10 s (it collided with the first field engine; with the later
+  wall-reflected guidance it stalls against the obstacle at 0.1 m): at practical speeds the
+  heading gain must be raised (NOTES section 4).
 """
 
 from __future__ import annotations

@@ -687,6 +687,8 @@ class LabScene:
                         seeds.append(((i + 0.5) * h, (j + 0.5) * h))
             segs = []
             for s in seeds:
+                if gen != self._streamline_gen:
+                    return  # superseded by a newer field or a toggle: stop spending CPU on it
                 path = np.asarray(field.trace(s), dtype=float)
                 if len(path) >= 2:
                     segs.append(np.stack([path[:-1], path[1:]], axis=1))
@@ -853,7 +855,8 @@ class LabScene:
     def push_samples(self, run_id: str, t, states, controls, extra: dict | None = None) -> None:
         """Append a chunk of samples of run ``run_id``: ``t`` (T,) [s], ``states`` (T, n),
         ``controls`` (T, m), ``extra`` {name: (T,)}.  Thread-safe and cheap: the arrays are
-        copied and queued; the ticker draws them."""
+        copied and queued; the ticker draws them.  Samples of an unknown run (one cleared by a
+        newer comparison while it was finishing) are ignored."""
         t = np.array(t, dtype=float).reshape(-1)
         states = np.array(states, dtype=float).reshape(len(t), -1)
         controls = np.array(controls, dtype=float).reshape(len(t), -1) if controls is not None else np.zeros((len(t), 0))
@@ -867,8 +870,9 @@ class LabScene:
             raise ValueError(f"states must be (T, n>=2) with x, y first; got {states.shape}")
         with self._lock:
             run = self._runs.get(str(run_id))
-            if run is None:
-                raise KeyError(f"unknown run {run_id!r}; begin_runs first")
+            if run is None:  # a run of a comparison already cleared, finishing late: ignore
+                log.debug("push_samples for unknown run %r ignored", run_id)
+                return
             names = (extra or {}).get("control_names")
             if names is not None and len(names) >= 2 and tuple(map(str, names[:2])) != run.control_names:
                 run.control_names = (str(names[0]), str(names[1]))
@@ -886,8 +890,9 @@ class LabScene:
         and its ``metrics`` dict (hpfviz.sim metric names); fills the metrics table."""
         with self._lock:
             run = self._runs.get(str(run_id))
-            if run is None:
-                raise KeyError(f"unknown run {run_id!r}")
+            if run is None:  # cleared meanwhile (a new comparison started): nothing to fill in
+                log.debug("finish_run for unknown run %r ignored", run_id)
+                return
             run.status = str(status)
             run.metrics = dict(metrics or {})
             self._dirty = True

@@ -386,8 +386,10 @@ def test_clear_runs_and_rebegin_reuses_names(server, lab, empty):
     assert lab._plots == {} and "No runs" in lab.legend_md.content
     lab.begin_runs([{"id": "z", "controller": "apf", "color": None, "robot": "point"}])
     assert "/runs/0/robot" in nodes(server)
-    with pytest.raises(KeyError):
-        lab.push_samples("a", [0.0], [[1, 1, 0, 0]], [[0, 0]])
+    lab.push_samples("a", [0.0], [[1, 1, 0, 0]], [[0, 0]])  # a late run of the cleared comparison: ignored
+    lab.finish_run("a", "cancelled", {})
+    lab.flush()
+    assert lab.run_ids() == ["z"] and lab.run_samples("z") == 0 and "cancelled" not in lab.metrics_md.content
 
 
 def test_3d_view_lifts_robots_onto_the_surface(server, lab, empty):

@@ -73,6 +73,15 @@ def client():
         yield c
 
 
+@pytest.fixture(scope="module")
+def shared():
+    """One client and session for the many bad-input cases (they must leave it unchanged)."""
+    with make_client() as c:
+        r = c.post("/api/sessions", json={"scenario": SMALL})
+        assert r.status_code == 201, r.text
+        yield c, r.json()["id"]
+
+
 @pytest.fixture
 def session(client):
     r = client.post("/api/sessions", json={"scenario": SMALL})

@@ -24,7 +24,8 @@ def scenario_of(client, sid):
 
 
 # ---------------------------------------------------------------------------- catalogue
-def test_presets_and_controllers_come_from_the_core(client):
+def test_presets_and_controllers_come_from_the_core(shared):
+    client, _ = shared
     names = [p["name"] for p in client.get("/api/presets").json()]
     assert {"paper-room", "empty"} <= set(names)
     ctrls = {c["name"]: c for c in client.get("/api/controllers").json()}
@@ -41,7 +42,8 @@ def test_presets_and_controllers_come_from_the_core(client):
     assert any(p["name"] == "K" and "<" in p["range"] for p in nadf["params"])
 
 
-def test_openapi_uses_the_scenario_model_itself(client):
+def test_openapi_uses_the_scenario_model_itself(shared):
+    client, _ = shared
     doc = client.get("/openapi.json").json()
     put = doc["paths"]["/api/sessions/{sid}/scenario"]["put"]
     ref = put["requestBody"]["content"]["application/json"]["schema"]["$ref"]
@@ -61,7 +63,8 @@ def test_default_scenario_from_a_file(tmp_path):
         assert c.get(f"/api/sessions/{info['id']}").json()["id"] == info["id"]
 
 
-def test_unknown_preset_and_session(client):
+def test_unknown_preset_and_session(shared):
+    client, _ = shared
     r = client.post("/api/sessions", json={"preset": "../../etc/passwd"})
     assert r.status_code == 422 and "unknown preset" in r.json()["message"]
     assert client.get("/api/sessions/nope/scenario").status_code == 404
@@ -89,7 +92,8 @@ BAD = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_scenarios_get_422_and_keep_the_layout(client, session, case):
+def test_bad_scenarios_get_422_and_keep_the_layout(shared, case):
+    client, session = shared
     before = scenario_of(client, session)
     mutate, status, needle = BAD[case]
     d = copy.deepcopy(SMALL)
@@ -105,7 +109,8 @@ def test_bad_scenarios_get_422_and_keep_the_layout(client, session, case):
     (json.dumps(SMALL).replace('"goal": [3.3, 3.3]', '"goal": [NaN, 3.3]'), "goal"),
     ("[]", "body"),
 ])
-def test_malformed_and_nan_bodies_get_422(client, session, body, needle):
+def test_malformed_and_nan_bodies_get_422(shared, body, needle):
+    client, session = shared
     before = scenario_of(client, session)
     r = client.put(f"/api/sessions/{session}/scenario", content=body, headers={"Content-Type": "application/json"})
     assert r.status_code == 422, r.text
@@ -231,7 +236,8 @@ def test_run_lifecycle_two_controllers(client, session):
     ({"controllers": [{"controller": "nadf"}], "duration": 1e6}, "duration"),
     ({"controllers": []}, "controllers"),
 ])
-def test_bad_run_requests_get_422(client, session, body, needle):
+def test_bad_run_requests_get_422(shared, body, needle):
+    client, session = shared
     r = client.post(f"/api/sessions/{session}/runs", json=body)
     assert r.status_code == 422, r.text
     assert needle in r.json()["message"]
@@ -354,7 +360,8 @@ def test_broken_map_gets_422_and_keeps_the_layout(client, session):
     assert scenario_of(client, session) == before
 
 
-def test_scenario_may_not_name_server_files(client, session):
+def test_scenario_may_not_name_server_files(shared):
+    client, session = shared
     d = copy.deepcopy(SMALL)
     d["map"] = {"path": "/etc/hostname", "kind": "image", "cell_size": 0.2}
     r = client.put(f"/api/sessions/{session}/scenario", json=d)

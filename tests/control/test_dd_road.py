@@ -111,3 +111,32 @@ def test_wheel_slip_perturbs_and_the_torque_planner_recovers(road, runs):
     np.testing.assert_allclose(run.states[before], base.states[before], atol=1e-12)
     assert np.hypot(*(run.positions - base.positions).T).max() > 0.2
     assert abs(run.states[-1, 1] - road.field.analytic.y_ref.y0) < ROAD_BAND_M
+
+
+def _lateral_rate(run, y0, t_min=8.0):
+    """Exponential rate [1/s] of the envelope of |y - y0|: log-linear fit through its peaks."""
+    a, t = np.abs(run.states[:, 1] - y0), run.t
+    peaks = np.nonzero((a[1:-1] >= a[:-2]) & (a[1:-1] > a[2:]) & (t[1:-1] > t_min))[0] + 1
+    assert len(peaks) >= 4
+    return np.polyfit(t[peaks], np.log(a[peaks]), 1)[0]
+
+
+@pytest.mark.parametrize("name, params", [
+    ("dd-direction", {"Kp": 1.0, "Kd": 2.0, "k_theta": 1.0, "K": 3.0}),  # v = 1.5 < Kd / k: stable
+    ("dd-direction", {"Kp": 1.0, "Kd": 2.0, "k_theta": 1.0, "K": 5.0}),  # v = 2.5 > Kd / k: unstable
+    ("dd-linear", {"Kp": 2.0, "Kd": 2.0, "K": 2.5}),                     # same S = 2, v = 2.5
+])
+def test_lateral_rate_matches_the_routh_analysis(road, name, params):
+    """Linearised about the centre line: s^3 + Kd s^2 + S s + S k v = 0, S = Kp (13) or
+    Kd k_theta (15), v = Kp K U / Kd; stable iff Kd > k v (see hpfviz.control.dd_linear).
+    A 2 cm offset, aligned: the measured decay / growth rate is the dominant root's real part."""
+    sc = road.model_copy(deep=True)
+    y0 = sc.field.analytic.y_ref.y0
+    sc.start, sc.robot.theta0 = (1.0, y0 + 0.02), 0.0
+    run = simulate(sc, name, params, duration=30.0, dt=DT)
+    Kd, k, U = params["Kd"], sc.field.analytic.k, sc.field.analytic.U
+    S = params["Kp"] if name == "dd-linear" else Kd * params["k_theta"]
+    v = params["Kp"] * params["K"] * U / Kd
+    predicted = max(np.roots([1.0, Kd, S, S * k * v]).real)
+    assert (predicted < 0) == (Kd > k * v)
+    assert _lateral_rate(run, y0) == pytest.approx(predicted, rel=0.05)

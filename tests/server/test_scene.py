@@ -588,3 +588,22 @@ def test_top_down_lock_snaps_an_orbited_camera_back():
     finally:
         lab.close()
         s.stop()
+
+
+def test_streamlines_are_one_node_of_kinematic_paths(server, lab, empty):
+    sc, field = empty
+    lab.set_field(field, sc)
+    assert "/field/streamlines" not in nodes(server)  # off by default
+    lab.streamlines_check.value = True
+    for _ in range(200):
+        if "/field/streamlines" in nodes(server):
+            break
+        time.sleep(0.05)
+    h = nodes(server)["/field/streamlines"]
+    p = h.points
+    assert p.ndim == 3 and p.shape[1:] == (2, 3) and h.colors.shape == p.shape and lab.streamline_count >= 2
+    assert np.allclose(p[0, 0, :2], sc.start, atol=1e-6)  # the first seed is the start: the kinematic path (eq. 2)
+    ends = np.linalg.norm(p[:, 1, :2] - np.asarray(sc.goal), axis=1)
+    assert ends.min() < 2 * sc.world.resolution  # paths run into the goal
+    lab.streamlines_check.value = False
+    assert not nodes(server)["/field/streamlines"].visible

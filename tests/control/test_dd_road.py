@@ -18,7 +18,7 @@ from hpfviz.scenario import load_scenario
 from hpfviz.sim import simulate
 from hpfviz.sim.core import Context
 
-DT = 0.02
+DT = 0.04
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ from hpfviz.field.analytic import ROAD_BAND_M, field_for
 from hpfviz.scenario import load_scenario
 from hpfviz.sim import simulate
 
-DT = 0.02
+DT = 0.04
 
 
 def track(kind):

@@ -15,7 +15,8 @@ Scene tree (node names are reused, never unique per update -- VISER.md 7.5)::
     /field/heatmap             potential V as an image (viridis, blocked cells grey)
     /field/arrows              guidance -grad V, ONE arrows node, <= max_arrows
     /field/streamlines         kinematic paths (Field.trace, eq. 2), one line-segments node
-    /field/surface             V as a height surface (the 3D view)
+    /field/surface             V as a height surface (the 3D view; built on first use)
+    /field/surface_grid        coloured wire grid on the surface
     /runs/<slot>/traj/<k>      trajectory chunk k (<= chunk_segments segments), per-vertex colours
     /runs/<slot>/robot         robot marker frame (diff-drive: body + nose show the heading)
 
@@ -25,14 +26,15 @@ potential normalised to [0, 1] and ``lift = surface_height * max(width, height)`
 trajectories then ride on it (the marble rolling downhill).
 
 Samples pushed with :meth:`LabScene.push_samples` follow ``hpfviz.sim``'s SimResult layout:
-``t`` (T,) [s], ``states`` (T, n) with x, y [m] first (point-dynamic: x, y, vx, vy; diff-drive:
-x, y, theta [rad], ...), ``controls`` (T, m) (forces [N], wheel speeds [rad/s] or torques [N m]).
-``extra`` may carry per-sample arrays (T,) ``energy``, ``speed``, ``distance`` that override the
-values derived here.  Derived here: distance to goal |x - x_goal| [m]; speed [m/s] (from the
-state when it has velocities, else finite differences of the position); orientation [rad]
-(theta for the diff-drive, the direction of motion for the point mass); energy
-E = K V(x) + 1/2 |v|^2 [J/kg] (paper's passivity argument, NOTES section 3: NADF never increases
-it) when the run dict gives the raw gain ``K``, else the kinetic part 1/2 |v|^2 only.
+``t`` (T,) [s], ``states`` (T, n) with x, y [m] first, ``controls`` (T, m) (forces [N], wheel
+speeds [rad/s] or torques [N m]); what is derived from them (distance to goal, speed,
+orientation, energy E = K V + |v|^2 / 2) is defined in :mod:`hpfviz.server.runtrace`.
+Helpers: :mod:`.fieldviz` (quiver, sampling), :mod:`.meshing` (ear clipping, extrusion, the
+surface), :mod:`.colormaps`, :mod:`.panels` (legend, metrics table).
+
+The grid mesh ``/field/surface_grid`` (viridis-coloured lines on the surface) carries the
+heat-map colours in 3D, since ``add_mesh_simple`` has one colour per mesh; the floor layers
+(heat map, arrows, streamlines) hide in 3D.
 """
 
 from __future__ import annotations
@@ -43,8 +45,6 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from dataclasses import field as dc_field
 from typing import Any
 
 import numpy as np
@@ -52,12 +52,15 @@ import viser
 import viser.uplot as vu
 
 from . import colormaps as cm
-from . import meshing
+from . import meshing, panels
+from .fieldviz import bilinear, fill_nan_nearest, quiver
+from .runtrace import EXTRA_KEYS, RunTrace, raw_gain
 
 log = logging.getLogger(__name__)
 
+PNG_MAX_CELLS = 128 * 128
+"""Largest heat map sent as PNG (exact); bigger ones go as JPEG (PNG encoding ~1 ms / 1000 cells)."""
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "5x", "10x", "50x")
-EXTRA_KEYS = ("energy", "speed", "distance")
 PLOTS = (  # key, title
     ("distance", "distance to goal [m]"),
     ("controls", "control components"),
@@ -65,198 +68,11 @@ PLOTS = (  # key, title
     ("speed", "speed [m/s]"),
     ("energy", "energy [J/kg]"),
 )
-METRIC_ROWS = (  # metrics key (hpfviz.sim.METRIC_NAMES), row label; the paper's comparisons first
-    ("settling_time_s", "settling time Ts [s]"),
-    ("collision_time_s", "collision at [s]"),
-    ("path_length_m", "path length [m]"),
-    ("min_clearance_m", "min clearance [m]"),
-    ("final_distance_m", "final distance [m]"),
-    ("overshoot", "overshoot"),
-    ("peak_control", "peak |u|"),
-    ("peak_control_excl", "peak |u| (excl. 0.5 m)"),
-    ("control_effort", "effort ∫|u|² dt"),
-    ("chattering", "chattering (TV of u)"),
-    ("switches_per_s", "switches [1/s]"),
-    ("max_speed_mps", "max speed [m/s]"),
-    ("energy_max_rise", "max energy rise"),
-    ("max_deviation_m", "max deviation [m]"),
-)
-MAX_METRIC_ROWS = 16
-PNG_MAX_CELLS = 128 * 128
-HIDDEN_METRICS = ("reached", "collided", "status", "steps", "energy_kind")
-
-
-# ----------------------------------------------------------------------------- pure helpers
-def quiver(descent: np.ndarray, free: np.ndarray, resolution: float, spacing: int, max_arrows: int):
-    """Guidance arrows on a sub-grid of free cells.
-
-    ``descent`` (ny, nx, 2) is -grad V per cell [1/m]; ``free`` (ny, nx) bool.  Arrows sit on
-    every ``stride``-th cell centre (stride >= ``spacing``, raised until at most ``max_arrows``
-    arrows remain), point along -grad V with a uniform length 0.8 * stride * h [m] (|grad V|
-    varies over orders of magnitude, so only the direction is drawn).  Cells with zero or
-    non-finite descent are skipped.  Returns ``(starts (N, 2), ends (N, 2), stride)`` [m]."""
-    d = np.asarray(descent, dtype=float)
-    ny, nx = d.shape[:2]
-    ok = np.asarray(free, dtype=bool) & np.all(np.isfinite(d), axis=-1)
-    mag = np.hypot(d[..., 0], d[..., 1])
-    ok &= mag > 0
-    stride = max(1, int(spacing))
-    while True:
-        off = stride // 2
-        sub = ok[off::stride, off::stride]
-        if sub.sum() <= max_arrows or stride >= max(nx, ny):
-            break
-        stride += 1
-    jj, ii = np.nonzero(sub)
-    jj, ii = jj * stride + off, ii * stride + off
-    if len(jj) > max_arrows:  # only when even one arrow per world is too many (max_arrows tiny)
-        jj, ii = jj[:max_arrows], ii[:max_arrows]
-    h = resolution
-    starts = np.stack([(ii + 0.5) * h, (jj + 0.5) * h], axis=1)
-    u = d[jj, ii] / mag[jj, ii][:, None]
-    length = 0.8 * stride * h
-    centre = starts
-    return centre - 0.5 * length * u, centre + 0.5 * length * u, stride
-
-
-def fill_nan_nearest(values: np.ndarray) -> np.ndarray:
-    """Copy of ``values`` (ny, nx) with every NaN replaced by the nearest finite value (so that
-    bilinear sampling next to a wall never mixes in NaN).  All-NaN input gives zeros."""
-    v = np.array(values, dtype=float)
-    bad = ~np.isfinite(v)
-    if not bad.any():
-        return v
-    if bad.all():
-        return np.zeros_like(v)
-    from scipy import ndimage
-
-    idx = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
-    return v[tuple(idx)]
-
-
-def bilinear(grid_values: np.ndarray, points: np.ndarray, resolution: float) -> np.ndarray:
-    """Bilinear interpolation of cell-centred ``grid_values`` (ny, nx) at ``points`` (N, 2) [m]
-    (clamped to the outermost cell centres).  Returns (N,)."""
-    g = np.asarray(grid_values, dtype=float)
-    p = np.atleast_2d(np.asarray(points, dtype=float))
-    ny, nx = g.shape
-    fx = np.clip(p[:, 0] / resolution - 0.5, 0.0, nx - 1.0)
-    fy = np.clip(p[:, 1] / resolution - 0.5, 0.0, ny - 1.0)
-    i0 = np.minimum(np.floor(fx).astype(int), max(nx - 2, 0))
-    j0 = np.minimum(np.floor(fy).astype(int), max(ny - 2, 0))
-    i1, j1 = np.minimum(i0 + 1, nx - 1), np.minimum(j0 + 1, ny - 1)
-    ax, ay = fx - i0, fy - j0
-    return (g[j0, i0] * (1 - ax) * (1 - ay) + g[j0, i1] * ax * (1 - ay)
-            + g[j1, i0] * (1 - ax) * ay + g[j1, i1] * ax * ay)
 
 
 def _wxyz_z(theta: float) -> tuple[float, float, float, float]:
     """Quaternion (w, x, y, z) of a rotation by ``theta`` [rad] about +z."""
     return (math.cos(theta / 2.0), 0.0, 0.0, math.sin(theta / 2.0))
-
-
-def _ffill(values: np.ndarray, valid: np.ndarray, before: float | None = None) -> np.ndarray:
-    """Forward-fill ``values`` where ``valid`` is False; leading gaps take ``before`` (the value
-    preceding this slice) or, without one, the first valid value (0 when none is valid)."""
-    if valid.all():
-        return values
-    if not valid.any():
-        return np.full(len(values), 0.0 if before is None else before)
-    idx = np.where(valid, np.arange(len(values)), 0)
-    np.maximum.accumulate(idx, out=idx)
-    first = int(np.argmax(valid))
-    out = values[idx]
-    out[:first] = values[first] if before is None else before
-    return out
-
-
-class _Grow:
-    """An append-only array with amortised O(1) growth (capacity doubling) along axis 0.
-
-    Internal bookkeeping only: :attr:`view` is a view into the buffer and is never handed to
-    viser (every array sent to viser is freshly built from it, VISER.md 7.2).  Rows narrower
-    than the buffer are padded with NaN; wider rows widen the buffer."""
-
-    def __init__(self, first: np.ndarray):
-        a = np.asarray(first)
-        self._a = a.copy() if a.dtype.kind == "f" else a.astype(float)
-        self.n = len(a)
-
-    def append(self, rows: np.ndarray) -> None:
-        rows = np.asarray(rows, dtype=self._a.dtype)
-        if rows.ndim == 2 and self._a.ndim == 2 and rows.shape[1] != self._a.shape[1]:
-            w = max(rows.shape[1], self._a.shape[1])
-            if self._a.shape[1] < w:
-                pad = np.full((len(self._a), w - self._a.shape[1]), np.nan, self._a.dtype)
-                self._a = np.concatenate([self._a, pad], axis=1)
-            if rows.shape[1] < w:
-                rows = np.concatenate([rows, np.full((len(rows), w - rows.shape[1]), np.nan)], axis=1)
-        if self._a.ndim == 1 and rows.ndim == 2 and self.n == 0:
-            self._a = np.zeros((0, rows.shape[1]), self._a.dtype)
-        need = self.n + len(rows)
-        if need > len(self._a):
-            grown = np.empty((max(need, 2 * len(self._a), 16),) + self._a.shape[1:], self._a.dtype)
-            grown[: self.n] = self._a[: self.n]
-            self._a = grown
-        self._a[self.n : need] = rows
-        self.n = need
-
-    @property
-    def view(self) -> np.ndarray:
-        return self._a[: self.n]
-
-
-def _raw_gain(spec: dict) -> float | None:
-    """The raw guidance gain K [m^2/s^2] of a run spec (``"K"``, or ``params.K`` when the
-    scaling is raw), for the energy E = K V + |v|^2 / 2; None when unknown or unit scaling."""
-    if spec.get("K") is not None:
-        return float(spec["K"])
-    p = spec.get("params")
-    if isinstance(p, dict) and p.get("K") is not None and p.get("scaling", "raw") == "raw":
-        return float(p["K"])
-    return None
-
-
-def _fmt(v) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return "—" if not math.isfinite(float(v)) else f"{float(v):.4g}"
-    return html.escape(str(v))
-
-
-# ------------------------------------------------------------------------------- run state
-@dataclass
-class _Run:
-    id: str
-    slot: int
-    controller: str
-    color: np.ndarray  # (3,) uint8
-    robot: str  # "point" | "diff-drive"
-    goal: np.ndarray  # (2,) [m]
-    K: float | None
-    control_names: tuple[str, str]
-    state_names: tuple[str, ...] = ()
-    pending: list = dc_field(default_factory=list)
-    buf: dict = dc_field(default_factory=dict)  # "t", "states", "controls", extras -> _Grow
-    dbuf: dict = dc_field(default_factory=dict)  # derived series -> _Grow
-    t: np.ndarray = dc_field(default_factory=lambda: np.zeros(0))
-    states: np.ndarray | None = None
-    controls: np.ndarray | None = None
-    extra: dict = dc_field(default_factory=dict)
-    derived: dict = dc_field(default_factory=dict)
-    status: str | None = None
-    metrics: dict | None = None
-    # drawing bookkeeping
-    shown: int = -1
-    shown_mode: str = ""
-    sent: dict = dc_field(default_factory=dict)  # chunk index -> segments sent
-    chunks: dict = dc_field(default_factory=dict)  # chunk index -> LineSegmentsHandle
-    marker: Any = None
 
 
 # ------------------------------------------------------------------------------- the scene
@@ -298,7 +114,7 @@ class LabScene:
         self._scenario = None
         self._field = None
         self._world = (10.0, 10.0)
-        self._runs: dict[str, _Run] = {}
+        self._runs: dict[str, RunTrace] = {}
         self._order: list[str] = []
         self._mode = "2d"
         self._follow = True
@@ -817,10 +633,10 @@ class LabScene:
                     raise ValueError(f"run id {rid!r} given twice")
                 robot = spec.get("robot", "point")
                 names = spec.get("control_names") or (("T_R", "T_L") if robot == "diff-drive" else ("u_x", "u_y"))
-                run = _Run(
+                run = RunTrace(
                     id=rid, slot=slot, controller=str(spec.get("controller", rid)), color=col, robot=robot,
                     goal=np.asarray(spec.get("goal", goal), dtype=float),
-                    K=_raw_gain(spec),
+                    K=raw_gain(spec),
                     control_names=(str(names[0]), str(names[1])),
                 )
                 self._runs[rid] = run
@@ -839,7 +655,7 @@ class LabScene:
             self._follow, self._playing, self._t_play = True, False, 0.0
             self._dirty = True
 
-    def _create_marker(self, run: _Run, start: np.ndarray, theta0: float) -> None:
+    def _create_marker(self, run: RunTrace, start: np.ndarray, theta0: float) -> None:
         L = self._L
         scene = self.server.scene
         base = f"/runs/{run.slot}/robot"
@@ -880,9 +696,9 @@ class LabScene:
                 self._dirty = True
             if (extra or {}).get("state_names") is not None:
                 run.state_names = tuple(map(str, extra["state_names"]))
-                self._reset_derived(run)
+                run.reset_derived()
             if len(t):
-                run.pending.append((t, states, controls, ex))
+                run.queue(t, states, controls, ex)
                 self._dirty = True
 
     def finish_run(self, run_id: str, status: str, metrics: dict) -> None:
@@ -1028,108 +844,21 @@ class LabScene:
             self._ticker.join(timeout=2.0)
 
     # ------------------------------------------------------------------ run drawing
-    def _merge(self, run: _Run) -> None:
-        """Append the queued chunks to the run's growable buffers (amortised O(new samples));
-        only views of these buffers are kept on the run, and nothing here ever goes to viser."""
-        if not run.pending:
-            return
-        parts, run.pending = run.pending, []
-        b = run.buf
-        for t, st, u, ex in parts:
-            n0 = b["t"].n if "t" in b else 0
-            for name, arr in (("t", t), ("states", st), ("controls", u)):
-                if name in b:
-                    b[name].append(arr)
-                else:
-                    b[name] = _Grow(arr)
-            for k in EXTRA_KEYS:
-                if k in ex or k in b:
-                    if k not in b:
-                        b[k] = _Grow(np.full(n0, np.nan))
-                    b[k].append(ex.get(k, np.full(len(t), np.nan)))
-        if b["t"].n > self.max_samples:  # bound memory: thin the history 2:1, keep the newest sample
-            n = b["t"].n
-            keep = np.r_[np.arange(0, n - 1, 2), n - 1]
-            for k in list(b):
-                b[k] = _Grow(b[k].view[keep])
-            self._reset_derived(run)
+    def _merge(self, run: RunTrace) -> None:
+        if run.merge(self.max_samples):
             self._invalidate(run)
-        run.t, run.states, run.controls = b["t"].view, b["states"].view, b["controls"].view
-        run.extra = {k: b[k].view for k in EXTRA_KEYS if k in b}
         self._derive(run)
 
-    def _reset_derived(self, run: _Run) -> None:
-        run.dbuf = {}
-        run.derived = {}
-
-    def _derive(self, run: _Run) -> None:
-        """Extend the derived series (position, heading, speed, distance, energy, heights) over
-        the samples not derived yet, using the last derived sample as context (backward
-        differences, forward-filled and unwrapped heading); a reset recomputes from sample 0."""
-        T = len(run.t)
-        i0 = run.dbuf["pos"].n if run.dbuf else 0
-        if run.states is None or i0 >= T:
-            return
-        s, t = run.states[i0:T], run.t[i0:T]
-        ctrl = run.controls[i0:T] if run.controls is not None else None
-        prev = {k: v.view[-1] for k, v in run.dbuf.items()} if i0 > 0 else None
-        t_prev = run.t[i0 - 1] if i0 > 0 else None
-        col = {name: i for i, name in enumerate(run.state_names) if i < s.shape[1]}
-        pos = s[:, [col["x"], col["y"]]] if run.state_names and not {"x", "y"} - set(col) else s[:, :2]
-
-        def backward_velocity() -> np.ndarray:
-            p_ext = pos if prev is None else np.vstack([prev["pos"], pos])
-            t_ext = t if prev is None else np.r_[t_prev, t]
-            dt = np.diff(t_ext)
-            v = np.diff(p_ext, axis=0) / np.where(dt > 0, dt, np.inf)[:, None]
-            return v if prev is not None else np.vstack([np.zeros((1, 2)), v])
-
-        if "theta" in col or (not run.state_names and run.robot == "diff-drive" and s.shape[1] >= 3):
-            raw = s[:, col.get("theta", 2)]
-            if "v" in col or (not run.state_names and s.shape[1] >= 5):
-                speed = np.abs(s[:, col.get("v", 3)])
-            else:
-                v = backward_velocity()
-                speed = np.hypot(v[:, 0], v[:, 1])
-        else:
-            if "vx" in col and "vy" in col:
-                vel = s[:, [col["vx"], col["vy"]]]
-            elif not run.state_names and s.shape[1] >= 4:
-                vel = s[:, 2:4]
-            elif ctrl is not None and ctrl.shape[1] >= 2:
-                vel = ctrl[:, :2]  # point-kinematic: the control is the velocity
-            else:
-                vel = backward_velocity()
-            speed = np.hypot(vel[:, 0], vel[:, 1])
-            raw = _ffill(np.arctan2(vel[:, 1], vel[:, 0]), speed > 1e-12,
-                         None if prev is None else float(prev["heading"]))
-        raw = np.nan_to_num(raw)
-        heading = np.unwrap(raw) if prev is None else np.unwrap(np.r_[prev["heading"], raw])[1:]
-        dist = np.hypot(pos[:, 0] - run.goal[0], pos[:, 1] - run.goal[1])
-        energy = 0.5 * speed**2
-        if run.K is not None and self._potential_filled is not None:
-            energy = energy + run.K * bilinear(self._potential_filled, pos, self._grid[2])
-        d = {"pos": pos, "heading": heading, "speed": speed, "distance": dist, "energy": energy}
-        for k in EXTRA_KEYS:  # values the simulator knows better win where given
-            if k in run.extra:
-                e = run.extra[k][i0:T]
-                d[k] = np.where(np.isfinite(e), e, d[k])
-        L = self._L
-        d["xyz"] = np.column_stack([pos, self._z_at(pos, 0.008 * L)]).astype(np.float32)
-        d["marker_z"] = self._z_at(pos, 0.015 * L)
-        for k, v in d.items():
-            if k not in run.dbuf:
-                run.dbuf[k] = _Grow(v)
-            else:
-                run.dbuf[k].append(v)
-        run.derived = {k: v.view for k, v in run.dbuf.items()}
+    def _derive(self, run: RunTrace) -> None:
+        pot, h = self._potential_filled, (self._grid[2] if self._grid else 1.0)
+        run.derive(self._z_at, None if pot is None else (lambda p: bilinear(pot, p, h)), self._L)
 
     def _rederive_all(self) -> None:
         for r in self._runs.values():
-            self._reset_derived(r)
+            r.reset_derived()
             self._derive(r)
 
-    def _invalidate(self, run: _Run) -> None:
+    def _invalidate(self, run: RunTrace) -> None:
         run.sent = {k: -1 for k in run.sent}
         run.shown = -1
 
@@ -1140,7 +869,7 @@ class LabScene:
             self._invalidate(r)
         self._dirty = True
 
-    def _draw_run(self, run: _Run, t_show: float) -> None:
+    def _draw_run(self, run: RunTrace, t_show: float) -> None:
         T = len(run.t)
         if T == 0 or not run.derived:
             return
@@ -1236,53 +965,10 @@ class LabScene:
 
     # ------------------------------------------------------------------ legend, metrics
     def _update_legend(self) -> None:
-        if not self._order:
-            self.legend_md.content = "_No runs yet._"
-            return
-        lines = []
-        for rid in self._order:
-            r = self._runs[rid]
-            status = r.status or "running…"
-            lines.append(
-                f'<span style="color:{cm.to_hex(r.color)}">&#9632;&#9632;</span> '
-                f"**{html.escape(r.controller)}** ({html.escape(r.robot)}) — {html.escape(status)}"
-            )
-        self.legend_md.content = "  \n".join(lines)
-
-    def _metric_rows(self) -> list[tuple[str, str]]:
-        present: list[str] = []
-        for rid in self._order:
-            for k, v in (self._runs[rid].metrics or {}).items():
-                scalar = v is None or isinstance(v, (int, float, bool, np.number, str))
-                if k not in present and scalar and k not in HIDDEN_METRICS:
-                    present.append(k)
-        known = [(k, lab) for k, lab in METRIC_ROWS if k in present]
-        other = [(k, k) for k in present if k not in dict(METRIC_ROWS)]
-        return (known + other)[:MAX_METRIC_ROWS]
+        self.legend_md.content = panels.legend_markdown([self._runs[r] for r in self._order])
 
     def _update_metrics(self) -> None:
-        """The metrics table: one column per run, one row per metric (a narrow panel fits a
-        few runs better than a few dozen metric columns).  HTML inside the markdown, since
-        viser's markdown renders raw HTML (and its GFM tables did not render in the panel)."""
-        if not self._order:
-            self.metrics_md.content = ""
-            return
-        runs = [self._runs[rid] for rid in self._order]
-        td = 'style="padding:1px 6px;text-align:right;border-bottom:1px solid #ddd"'
-        th = 'style="padding:1px 6px;text-align:left;border-bottom:1px solid #ddd"'
-        head = "".join(
-            f'<th {td}><span style="color:{cm.to_hex(r.color)}">&#9632;</span> {html.escape(r.controller)}</th>'
-            for r in runs
-        )
-        rows = [f"<tr><th {th}>metric</th>{head}</tr>",
-                f"<tr><td {th}>status</td>" + "".join(f"<td {td}>{html.escape(r.status or 'running…')}</td>"
-                                                      for r in runs) + "</tr>"]
-        for k, lab in self._metric_rows():
-            cells = "".join(f"<td {td}>{_fmt(r.metrics.get(k)) if r.metrics is not None else '…'}</td>" for r in runs)
-            rows.append(f"<tr><td {th}>{html.escape(lab)}</td>{cells}</tr>")
-        self.metrics_md.content = (
-            '<b>Metrics</b><table style="font-size:0.85em;border-collapse:collapse">' + "".join(rows) + "</table>"
-        )
+        self.metrics_md.content = panels.metrics_html([self._runs[r] for r in self._order])
 
     # ------------------------------------------------------------------ read-back (tests, S)
     def run_ids(self) -> list[str]:
@@ -1297,5 +983,4 @@ class LabScene:
     def run_samples(self, run_id: str) -> int:
         """Samples recorded for run ``run_id`` (after merging queued chunks)."""
         with self._lock:
-            r = self._runs[str(run_id)]
-            return len(r.t) + sum(len(p[0]) for p in r.pending)
+            return self._runs[str(run_id)].samples

@@ -17,7 +17,8 @@ import viser
 from hpfviz.scenario import load_scenario
 from hpfviz.server import colormaps as cm
 from hpfviz.server import meshing
-from hpfviz.server.scene import LabScene, bilinear, fill_nan_nearest, quiver
+from hpfviz.server.fieldviz import bilinear, fill_nan_nearest, quiver
+from hpfviz.server.scene import LabScene
 
 
 # ----------------------------------------------------------------------------- fixtures

@@ -180,7 +180,8 @@ class RunTrace:
 
         Series (N,) unless noted: ``pos`` (N, 2) [m], ``heading`` [rad] (unwrapped), ``speed``
         [m/s], ``distance`` to the goal [m], ``energy`` [J/kg], ``xyz`` (N, 3) float32 trajectory
-        vertices [m], ``marker_z`` [m]."""
+        vertices [m], ``pos_drawn`` (N, 2) [m] (``pos`` made finite and clipped to
+        [-L, 2L], what the markers and trajectories show), ``marker_z`` [m]."""
         T = len(self.t)
         i0 = self.dbuf["pos"].n if self.dbuf else 0
         if self.states is None or i0 >= T:
@@ -229,8 +230,18 @@ class RunTrace:
             if k in self.extra:
                 e = self.extra[k][i0:T]
                 d[k] = np.where(np.isfinite(e), e, d[k])
-        d["xyz"] = np.column_stack([pos, z_of(pos, 0.008 * length_scale)]).astype(np.float32)
-        d["marker_z"] = z_of(pos, 0.015 * length_scale)
+        # what is drawn stays finite and near the world even when a run diverges (NaN, 1e300):
+        # non-finite positions hold the last finite one, the rest is clipped to 3x the world
+        draw = pos.copy()
+        bad = ~np.all(np.isfinite(draw), axis=1)
+        if bad.any():
+            before = None if prev is None else prev["pos_drawn"]
+            for j in range(2):
+                draw[:, j] = ffill(draw[:, j], ~bad, None if before is None else float(before[j]))
+        draw = np.clip(draw, -length_scale, 2.0 * length_scale)
+        d["pos_drawn"] = draw
+        d["xyz"] = np.column_stack([draw, z_of(draw, 0.008 * length_scale)]).astype(np.float32)
+        d["marker_z"] = z_of(draw, 0.015 * length_scale)
         for k, v in d.items():
             if k not in self.dbuf:
                 self.dbuf[k] = GrowArray(v)

@@ -60,6 +60,8 @@ log = logging.getLogger(__name__)
 
 PNG_MAX_CELLS = 128 * 128
 """Largest heat map sent as PNG (exact); bigger ones go as JPEG (PNG encoding ~1 ms / 1000 cells)."""
+PLOT_CLIP = 1e6
+"""Plotted values are clipped to +-PLOT_CLIP (a diverging run must not break the plot scales)."""
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "5x", "10x", "50x")
 PLOTS = (  # key, title
     ("distance", "distance to goal [m]"),
@@ -904,7 +906,7 @@ class LabScene:
                 h.visible = True
             run.sent[c] = count
         i = n - 1
-        p = run.derived["pos"][i]
+        p = run.derived["pos_drawn"][i]
         run.marker.position = (float(p[0]), float(p[1]), float(run.derived["marker_z"][i]))
         if run.robot == "diff-drive":
             run.marker.wxyz = _wxyz_z(float(run.derived["heading"][i]))
@@ -955,7 +957,8 @@ class LabScene:
                         if y is None or n == 0:
                             out[key].append(np.zeros(m))
                         else:
-                            out[key].append(np.interp(tg, r.t[:n], np.nan_to_num(y[:n])))
+                            yy = np.clip(np.nan_to_num(y[:n], nan=0.0), -PLOT_CLIP, PLOT_CLIP)  # diverging runs
+                            out[key].append(np.interp(tg, r.t[:n], yy))
             return {k: tuple(v) for k, v in out.items()}
 
     def _update_plots(self, t_show: float) -> None:

@@ -608,3 +608,27 @@ def test_streamlines_are_one_node_of_kinematic_paths(server, lab, empty):
     assert ends.min() < 2 * sc.world.resolution  # paths run into the goal
     lab.streamlines_check.value = False
     assert not nodes(server)["/field/streamlines"].visible
+
+
+def test_a_diverging_run_draws_finite_geometry(server, lab, empty):
+    """Fig. 15: undamped torque control diverges; NaN / 1e300 samples must not reach viser."""
+    sc, field = empty
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "u", "controller": "dd-undamped", "color": None, "robot": "diff-drive"}])
+    t = np.arange(8) * 0.1
+    st = np.column_stack([2 + t, 2 + t, t, t, t])
+    st[4] = [np.nan, np.nan, np.nan, np.nan, np.nan]
+    st[5:, :2] = 1e300
+    u = np.full((8, 2), 1e300)
+    u[4] = np.nan
+    lab.push_samples("u", t[:3], st[:3], u[:3])
+    lab.flush()
+    lab.push_samples("u", t[3:], st[3:], u[3:])
+    lab.flush()
+    n = nodes(server)
+    pts = n["/runs/0/traj/0"].points
+    assert pts.shape == (7, 2, 3) and np.all(np.isfinite(pts)) and np.abs(pts).max() <= 2 * 10 + 1
+    assert np.allclose(pts[3, 1, :2], pts[3, 0, :2])  # the NaN sample holds the last finite position
+    assert np.all(np.isfinite(n["/runs/0/robot"].position)) and np.all(np.isfinite(n["/runs/0/robot"].wxyz))
+    for series in lab.plot_data().values():
+        assert all(np.all(np.isfinite(a)) and np.abs(a).max() <= 1e6 for a in series)

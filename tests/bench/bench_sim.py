@@ -51,7 +51,8 @@ def main() -> None:
     from hpfviz.sim.core import Context
 
     print(f"machine: {platform.machine()} {platform.processor() or ''} cpus={os.cpu_count()} "
-          f"python {platform.python_version()}")
+          f"python {platform.python_version()}, load average {os.getloadavg()[0]:.1f} "
+          "(rates per CPU-second are printed too: they suffer less from other processes)")
     sc = build()
     t = time.perf_counter()
     field = solve_field(sc)
@@ -64,16 +65,21 @@ def main() -> None:
     simulate_batch(sc, starts[:8], "nadf", field=field, dt=dt, duration=10 * dt)
 
     dur = args.steps * dt
+    c0 = time.process_time()
     b = simulate_batch(sc, starts, "nadf", {"Bd": 2.5}, field=field, dt=dt, duration=dur, engine="numba")
+    nb_cpu = b.robot_steps / (time.process_time() - c0)
     nb_rate = b.robot_steps_per_s
     print(f"numba batch : {args.robots} robots x <= {args.steps} steps: {b.robot_steps:.3e} robot-steps "
-          f"in {b.wall_s:.2f} s = {nb_rate:.3e} robot-steps/s  (target 1e7)")
+          f"in {b.wall_s:.2f} s = {nb_rate:.3e} robot-steps/s wall  (target 1e7), {nb_cpu:.3e} per CPU-s")
 
     m = min(args.numpy_robots, args.robots)
+    c0 = time.process_time()
     bn = simulate_batch(sc, starts[:m], "nadf", {"Bd": 2.5}, field=field, dt=dt, duration=args.numpy_steps * dt,
                         engine="numpy")
+    np_cpu = bn.robot_steps / (time.process_time() - c0)
     np_rate = bn.robot_steps_per_s
-    print(f"numpy batch : {m} robots x <= {args.numpy_steps} steps: {np_rate:.3e} robot-steps/s")
+    print(f"numpy batch : {m} robots x <= {args.numpy_steps} steps: {np_rate:.3e} robot-steps/s wall, "
+          f"{np_cpu:.3e} per CPU-s")
 
     from scipy.integrate import solve_ivp
 

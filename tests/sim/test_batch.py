@@ -5,6 +5,7 @@ import pytest
 
 from hpfviz.errors import UserError
 from hpfviz.field import solve_field
+from hpfviz.field.geometry import signed_clearance
 from hpfviz.scenario import load_scenario
 from hpfviz.sim import free_cell_starts, simulate, simulate_batch
 
@@ -17,8 +18,11 @@ def room():
 
 @pytest.fixture(scope="module")
 def starts(room):
-    _, field = room
-    pts = free_cell_starts(field, stride=40)
+    """Six free cells at least 0.3 m from any wall: a robot grazing a wall may touch it or not
+    depending on the last bit of rounding, which would make engine comparisons a coin toss."""
+    sc, field = room
+    pts = free_cell_starts(field, stride=20)
+    pts = pts[signed_clearance(pts, sc.shapes(), 10.0, 10.0) > 0.3]
     return pts[np.linspace(0, len(pts) - 1, 6).astype(int)]
 
 

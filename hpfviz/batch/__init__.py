@@ -322,7 +322,7 @@ def run_batch(p: Plan, workers: int | None = None, scheduler: str | None = None,
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         backend = "processes"
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(_start_method())) as pool:
             futs = {pool.submit(run_task, t): t for t in p.tasks}
             for fut in as_completed(futs):
                 rows += fut.result()
@@ -331,6 +331,16 @@ def run_batch(p: Plan, workers: int | None = None, scheduler: str | None = None,
     rows.sort(key=lambda r: (p.controllers.index(r["controller"]), r["index"]))
     return BatchStudy(p.mode, rows, summarise(rows, p.params), backend, workers, time.perf_counter() - t0,
                       p.duration, list(p.notes))
+
+
+def _start_method() -> str:
+    """``spawn`` (fork-safe with numba's and tqdm's threads) unless ``__main__`` cannot be
+    re-imported by the children (stdin, ``-c``, a notebook): then ``fork``.  A script that runs a
+    batch on several processes needs the usual ``if __name__ == "__main__":`` guard."""
+    import sys
+
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    return "spawn" if main_file and os.path.isfile(main_file) else "fork"
 
 
 def _run_dask(tasks, scheduler, client, bar) -> list[dict]:

@@ -579,14 +579,17 @@ def map_ref(path: str | Path, **options) -> MapRef:
 
 
 def dilate(blocked: np.ndarray, radius_cells: float) -> np.ndarray:
-    """Grow blocked cells (ny, nx) by a disk of ``radius_cells`` (robot-radius inflation)."""
+    """Robot-radius inflation of blocked cells (ny, nx): a cell becomes blocked when its centre
+    lies within ``radius_cells`` (in cell sizes) of a blocked cell's *square* - the same rule as
+    :func:`hpfviz.field.grid.rasterize` with ``inflate`` for shapes."""
     if radius_cells <= 0:
         return blocked
     from scipy import ndimage
 
-    r = int(math.ceil(radius_cells))
+    r = int(math.ceil(radius_cells + 0.5))
     yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-    return ndimage.binary_dilation(blocked, structure=(xx**2 + yy**2) <= radius_cells**2)
+    d = np.hypot(np.maximum(np.abs(xx) - 0.5, 0.0), np.maximum(np.abs(yy) - 0.5, 0.0))
+    return ndimage.binary_dilation(blocked, structure=d <= radius_cells + 1e-12)
 
 
 def blocked_on_grid(ref: MapRef, nx: int, ny: int, resolution: float, inflate: float = 0.0) -> np.ndarray:

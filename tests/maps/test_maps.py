@@ -393,3 +393,24 @@ def test_from_map_and_inflation():
     # round trip of the JSON keeps the map reference
     again = parse_scenario(sc.model_dump_json())
     assert again.map == sc.map and np.array_equal(again.occupancy(), sc.occupancy())
+
+
+def test_map_inflation_matches_shape_rasterisation():
+    """Inflating a map cell blocks the grid cells whose centre lies within the margin of the cell's
+    square (rounded corners), a subset of the bounding-box inflation applied to rectangles."""
+    from hpfviz.field.geometry import Rect
+    from hpfviz.field.grid import Grid, rasterize
+
+    b = np.zeros((9, 9), dtype=bool)
+    b[4, 4] = True
+    grid = Grid(27, 27, 1 / 3)
+    occ = _occ(b, 1.0)
+    for inflate in (0.1, 0.2, 0.5, 0.9):
+        via_map = M.dilate(occ.resample(27, 27, 1 / 3), inflate * 3)
+        via_rect = rasterize([Rect(4.0, 4.0, 1.0, 1.0)], grid, inflate=inflate)
+        assert not (via_map & ~via_rect).any()  # rects inflate by their bounding box: a superset
+        # the exact rule: centre within `inflate` of the square
+        xs, ys = grid.centers()
+        dx = np.maximum(np.abs(xs[None, :] - 4.5) - 0.5, 0)
+        dy = np.maximum(np.abs(ys[:, None] - 4.5) - 0.5, 0)
+        assert np.array_equal(via_map, np.hypot(dx, dy) <= inflate + 1e-9)

@@ -1,0 +1,43 @@
+"""07 - Kinematic differential drive on the road field (paper eq. 8-10, Fig. 13-14).
+
+Teaches: a nonholonomic robot cannot follow -grad V directly; the planner turns it towards
+the guidance, omega = -k_theta wrap(theta - arg(-grad V)) (NOTES section 4 sign fix), and
+drives forward along it.  From any initial heading it joins the centre of the road.
+
+Run: python examples/07_diff_drive_kinematic.py [--quick] [--out DIR]
+"""
+
+import argparse
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import hpfviz  # noqa: E402
+
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("--quick", action="store_true", help="small and fast (also HPFVIZ_QUICK=1)")
+ap.add_argument("--out", help="directory for the figures (default: a temporary directory)")
+args = ap.parse_args()
+quick = args.quick or os.environ.get("HPFVIZ_QUICK") == "1"
+out = Path(args.out or tempfile.mkdtemp(prefix="hpfviz-ex-"))
+out.mkdir(parents=True, exist_ok=True)
+
+base = hpfviz.load_scenario("paper-road")
+fig, ax = plt.subplots(figsize=(9, 3.5), constrained_layout=True)
+for theta0 in (-np.pi / 2, 0.0, np.pi / 2, np.pi):
+    sc = base.model_copy(update={"robot": base.robot.model_copy(update={"theta0": theta0})})
+    run = hpfviz.simulate(sc, "dd-kinematic", duration=8.0 if quick else 25.0)
+    m = run.metrics
+    print(f"theta0 = {theta0:+.2f} rad: overshoot {m['road_overshoot']:.2f}, settles (2 cm) at {m['road_settling_time_s']} s")
+    ax.plot(run.states[:, 0], run.states[:, 1], label=f"theta0 = {theta0:+.2f} rad")
+ax.axhline(3.0, color="k", ls=":")
+ax.set(xlabel="x [m]", ylabel="y [m]", title="Fig. 14: kinematic HPF planner from several headings")
+ax.legend(fontsize=8)
+fig.savefig(out / "07_diff_drive_kinematic.png")
+print(f"wrote {out / '07_diff_drive_kinematic.png'}")

@@ -72,16 +72,20 @@ class Field:
         """Distance [m] from the goal at which a trace counts as arrived (within a cell)."""
         return self.terminal_radius + 1.0 * self.grid.resolution
 
+    def default_max_length(self) -> float:
+        """Default trace budget [m]: the length of a path through every free cell, plus slack."""
+        return float(self.stats.free_cells) * self.grid.resolution + 4.0 * (self.grid.width + self.grid.height)
+
     def trace_many(self, starts, *, step=None, max_length=None) -> TraceBatch:
         """Kinematic traces (eq. 2, normalised steps) from ``starts (N, 2)`` [m], vectorised."""
         h = self.grid.resolution
         step = 0.5 * h if step is None else float(step)
         if max_length is None:
-            max_length = 4.0 * self.grid.nx * self.grid.ny * h / 4.0 + 10 * (self.grid.width + self.grid.height)
+            max_length = self.default_max_length()
         max_steps = int(np.ceil(max_length / step))
         return trace_batch(
-            lambda p: self.guidance(p, unit=True), self.blocked, h, np.atleast_2d(starts), self.goal,
-            self.goal_radius(), step=step, max_steps=max_steps,
+            self.descent, self.free, self.blocked, h, np.atleast_2d(starts), self.goal, self.goal_radius(),
+            step=step, max_steps=max_steps,
         )
 
     def trace(self, start=None, *, max_length=None, step=None) -> np.ndarray:
@@ -92,12 +96,12 @@ class Field:
         start = self.start if start is None else start
         step = 0.5 * h if step is None else float(step)
         if max_length is None:
-            max_length = self.grid.nx * self.grid.ny * h + 10 * (self.grid.width + self.grid.height)
-        _, paths = trace_batch(
-            lambda p: self.guidance(p, unit=True), self.blocked, h, np.atleast_2d(start), self.goal,
-            self.goal_radius(), step=step, max_steps=int(np.ceil(max_length / step)), keep_path=True,
+            max_length = self.default_max_length()
+        _, path = trace_batch(
+            self.descent, self.free, self.blocked, h, np.atleast_2d(start), self.goal, self.goal_radius(),
+            step=step, max_steps=int(np.ceil(max_length / step)), keep_path=True,
         )
-        return paths[0]
+        return path
 
     def to_json(self) -> dict:
         """Summary for the CLI / API (plain JSON types)."""
@@ -131,13 +135,15 @@ class Field:
         }
 
 
-def raw_stats(V, g, domain, goal_cells, blocked, h) -> tuple[float, float, int]:
-    """(min |grad V|, median |grad V|, number of cells below round-off) over domain \\ goal."""
+def raw_stats(V, g, domain, goal_cells, blocked, h, floor=0.0) -> tuple[float, float, int]:
+    """(min |grad V|, median |grad V|, flat cells) over domain \\ goal.  A cell is *flat* when
+    |grad V| h is below round-off (:data:`ROUNDOFF`) or below ``floor`` (10x the solver's
+    relative residual: differences smaller than the equation error are solver noise)."""
     m = domain & ~goal_cells
     if not m.any():
         return 0.0, 0.0, 0
     mag = np.linalg.norm(g[m], axis=1)
-    flat = int((mag * h <= ROUNDOFF).sum())
+    flat = int((mag * h <= max(ROUNDOFF, floor)).sum())
     return float(mag.min()), float(np.median(mag)), flat
 
 
@@ -198,10 +204,10 @@ def solve(
     if flatness not in ("relative", "none"):
         raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
     g_raw = cell_descent(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
-    mn, med, flat = raw_stats(V, g_raw, prob.domain, g_cells, blocked, h)
+    mn, med, flat = raw_stats(V, g_raw, prob.domain, g_cells, blocked, h, floor=10.0 * info.residual)
     levels = 0
     g = g_raw
-    if flatness == "relative" and flat > 0:
+    if flatness == "relative":  # a no-op when every cell is resolved
         from .flatness import relative_descent
 
         g, levels = relative_descent(prob, V, g_raw, method="direct")
@@ -211,7 +217,7 @@ def solve(
     stats = FieldStats(
         min_grad=mn, median_grad=med, flat_cells=flat,
         free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),
-        remedy=flatness if flat > 0 else "none", remedy_levels=levels,
+        remedy=flatness if levels > 0 else "none", remedy_levels=levels,
         flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
     )
     descent = np.where(prob.domain[..., None], g, 0.0)

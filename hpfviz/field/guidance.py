@@ -149,7 +149,8 @@ def unitize(v: np.ndarray) -> np.ndarray:
 @dataclass
 class TraceBatch:
     """Kinematic traces of many starts.  ``reached (N,)`` bool, ``steps (N,)`` int,
-    ``end (N, 2)`` [m] final points, ``entered_obstacle (N,)`` bool, ``length (N,)`` [m]."""
+    ``end (N, 2)`` [m] final points, ``entered_obstacle (N,)`` bool (a point of the path lies
+    in a blocked cell or outside the world), ``length (N,)`` [m] path lengths."""
 
     reached: np.ndarray
     steps: np.ndarray
@@ -158,83 +159,145 @@ class TraceBatch:
     length: np.ndarray
 
 
-def trace_batch(
-    guide,
-    blocked: np.ndarray,
-    h: float,
-    starts: np.ndarray,
-    goal,
-    goal_radius: float,
-    *,
-    step: float,
-    max_steps: int,
-    keep_path: bool = False,
-):
-    """Integrate ``x' = -grad V / |grad V|`` (eq. 2 with a normalised step) for ``starts (N, 2)``.
+from numba import njit  # noqa: E402  (compiled trace: ~50x the vectorised numpy loop)
 
-    ``guide(points (M, 2)) -> (M, 2)`` unit descent.  Midpoint (RK2) steps of length ``step``
-    [m].  A step whose end falls in a blocked cell is replaced by its axis-aligned component
-    that stays free (sliding along the wall), else halved; a trace that cannot move stops.
-    Returns a :class:`TraceBatch` (and the list of paths when ``keep_path``).
-    """
+
+@njit(cache=True)
+def _corner(gp, fp, j, i, jh, ih, jv, iv, jd, id_):
+    if fp[j, i]:
+        return gp[j, i, 0], gp[j, i, 1]
+    fh, fv, fd = fp[jh, ih], fp[jv, iv], fp[jd, id_]
+    if fh:
+        gx = -gp[jh, ih, 0]
+    elif fv:
+        gx = gp[jv, iv, 0]
+    elif fd:
+        gx = -gp[jd, id_, 0]
+    else:
+        gx = 0.0
+    if fv:
+        gy = -gp[jv, iv, 1]
+    elif fh:
+        gy = gp[jh, ih, 1]
+    elif fd:
+        gy = -gp[jd, id_, 1]
+    else:
+        gy = 0.0
+    return gx, gy
+
+
+@njit(cache=True)
+def _sample1(gp, fp, h, px, py):
+    """Scalar twin of :func:`sample_reflected` on the padded arrays."""
+    ny = fp.shape[0] - 2
+    nx = fp.shape[1] - 2
+    px = min(max(px, 0.0), nx * h)
+    py = min(max(py, 0.0), ny * h)
+    fx = px / h + 0.5
+    fy = py / h + 0.5
+    i0 = min(max(int(np.floor(fx)), 0), nx)
+    j0 = min(max(int(np.floor(fy)), 0), ny)
+    tx = fx - i0
+    ty = fy - j0
+    i1, j1 = i0 + 1, j0 + 1
+    ax, ay = _corner(gp, fp, j0, i0, j0, i1, j1, i0, j1, i1)
+    bx, by = _corner(gp, fp, j0, i1, j0, i0, j1, i1, j1, i0)
+    cx, cy = _corner(gp, fp, j1, i0, j1, i1, j0, i0, j0, i1)
+    dx, dy = _corner(gp, fp, j1, i1, j1, i0, j0, i1, j0, i0)
+    wa, wb, wc, wd = (1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty
+    return ax * wa + bx * wb + cx * wc + dx * wd, ay * wa + by * wb + cy * wc + dy * wd
+
+
+@njit(cache=True)
+def _blocked_at(blocked, h, x, y):
     ny, nx = blocked.shape
-    x = np.array(np.atleast_2d(starts), dtype=float)
-    N = len(x)
-    g = np.asarray(goal, dtype=float)
-    done = np.zeros(N, dtype=bool)
-    reached = np.zeros(N, dtype=bool)
-    steps = np.zeros(N, dtype=np.int64)
-    length = np.zeros(N)
-    entered = np.zeros(N, dtype=bool)
-    paths = [[p.copy()] for p in x] if keep_path else None
+    ix = int(np.floor(x / h))
+    iy = int(np.floor(y / h))
+    if ix < 0 or iy < 0 or ix >= nx or iy >= ny:
+        return True
+    return blocked[iy, ix]
 
-    def is_blocked(p):
-        ix = np.floor(p[:, 0] / h).astype(np.int64)
-        iy = np.floor(p[:, 1] / h).astype(np.int64)
-        out = (ix < 0) | (iy < 0) | (ix >= nx) | (iy >= ny)
-        ixc, iyc = np.clip(ix, 0, nx - 1), np.clip(iy, 0, ny - 1)
-        return out | blocked[iyc, ixc]
 
-    entered |= is_blocked(x)
-    reached |= np.linalg.norm(x - g, axis=1) <= goal_radius
-    done |= reached
-    for _ in range(max_steps):
-        act = np.flatnonzero(~done)
-        if act.size == 0:
-            break
-        p = x[act]
-        d1 = guide(p)
-        mid = p + 0.5 * step * d1
-        d2 = guide(mid)
-        d = unitize(np.where(np.linalg.norm(d2, axis=1, keepdims=True) > 0, d2, d1))
-        stuck = np.linalg.norm(d, axis=1) == 0
-        q = p + step * d
-        bad = is_blocked(q)
-        if bad.any():
-            for comp in (0, 1):
-                alt = p.copy()
-                alt[:, comp] += step * d[:, comp]
-                ok = bad & ~is_blocked(alt) & (np.abs(d[:, comp]) > 1e-3)
-                q[ok] = alt[ok]
-                bad &= ~ok
-            half = p + 0.25 * step * d
-            ok = bad & ~is_blocked(half)
-            q[ok] = half[ok]
-            bad &= ~ok
-            q[bad] = p[bad]
-            stuck |= bad
-        length[act] += np.linalg.norm(q - p, axis=1)
-        x[act] = q
-        steps[act] += 1
-        if keep_path:
-            for k, i in enumerate(act):
-                paths[i].append(q[k].copy())
-        r = np.linalg.norm(q - g, axis=1) <= goal_radius
-        reached[act] |= r
-        done[act] |= r | stuck
-    res = TraceBatch(reached=reached, steps=steps, end=x, entered_obstacle=entered, length=length)
+@njit(cache=True)
+def _unit(gx, gy):
+    n = np.sqrt(gx * gx + gy * gy)
+    if not (n > 0.0) or not np.isfinite(n):
+        return 0.0, 0.0
+    return gx / n, gy / n
+
+
+@njit(cache=True)
+def _trace_kernel(gp, fp, blocked, h, starts, goal_x, goal_y, radius, step, max_steps, path,
+                  reached, steps, end, entered, length):
+    """Normalised-step RK2 (midpoint) traces; ``path`` (max_steps+1, 2) is filled for start 0
+    when it has that many rows (else ignored)."""
+    keep = path.shape[0] == max_steps + 1
+    for n in range(starts.shape[0]):
+        x, y = starts[n, 0], starts[n, 1]
+        if keep and n == 0:
+            path[0, 0], path[0, 1] = x, y
+        entered[n] = _blocked_at(blocked, h, x, y)
+        k = 0
+        L = 0.0
+        done = (x - goal_x) ** 2 + (y - goal_y) ** 2 <= radius * radius
+        reached[n] = done
+        while not done and k < max_steps:
+            ux, uy = _unit(*_sample1(gp, fp, h, x, y))
+            if ux == 0.0 and uy == 0.0:
+                break
+            vx, vy = _unit(*_sample1(gp, fp, h, x + 0.5 * step * ux, y + 0.5 * step * uy))
+            if vx == 0.0 and vy == 0.0:
+                vx, vy = ux, uy
+            qx, qy = x + step * vx, y + step * vy
+            if _blocked_at(blocked, h, qx, qy):
+                # slide along the wall: keep the axis component that stays free, else a quarter step
+                if abs(vx) > 1e-3 and not _blocked_at(blocked, h, x + step * vx, y):
+                    qx, qy = x + step * vx, y
+                elif abs(vy) > 1e-3 and not _blocked_at(blocked, h, x, y + step * vy):
+                    qx, qy = x, y + step * vy
+                elif not _blocked_at(blocked, h, x + 0.25 * step * vx, y + 0.25 * step * vy):
+                    qx, qy = x + 0.25 * step * vx, y + 0.25 * step * vy
+                else:
+                    break
+            L += np.sqrt((qx - x) ** 2 + (qy - y) ** 2)
+            x, y = qx, qy
+            k += 1
+            if keep and n == 0:
+                path[k, 0], path[k, 1] = x, y
+            if _blocked_at(blocked, h, x, y):
+                entered[n] = True
+            if (x - goal_x) ** 2 + (y - goal_y) ** 2 <= radius * radius:
+                reached[n] = True
+                done = True
+        steps[n] = k
+        end[n, 0], end[n, 1] = x, y
+        length[n] = L
+
+
+def trace_batch(g, free, blocked, h, starts, goal, goal_radius, *, step, max_steps, keep_path=False):
+    """Integrate ``x' = -grad V / |grad V|`` (eq. 2 with a normalised step) from ``starts (N, 2)``.
+
+    ``g (ny, nx, 2)`` per-cell descent, sampled as :func:`sample_reflected`.  Midpoint (RK2)
+    steps of length ``step`` [m].  A step whose end falls in a blocked cell is replaced by its
+    axis component that stays free (sliding along the wall), else a quarter step; a trace that
+    cannot move, or meets |grad V| = 0, stops.  Returns a :class:`TraceBatch` (and the path
+    ``(M, 2)`` of the first start when ``keep_path``).
+    """
+    ny, nx = free.shape
+    gp = np.zeros((ny + 2, nx + 2, 2))
+    gp[1:-1, 1:-1] = np.where(free[..., None], g, 0.0)
+    fp = np.zeros((ny + 2, nx + 2), dtype=np.bool_)
+    fp[1:-1, 1:-1] = free
+    st = np.ascontiguousarray(np.atleast_2d(np.asarray(starts, dtype=float)))
+    N = len(st)
+    path = np.zeros((max_steps + 1 if keep_path else 0, 2))
+    res = TraceBatch(reached=np.zeros(N, dtype=np.bool_), steps=np.zeros(N, dtype=np.int64),
+                     end=np.zeros((N, 2)), entered_obstacle=np.zeros(N, dtype=np.bool_), length=np.zeros(N))
+    _trace_kernel(gp, fp, np.ascontiguousarray(blocked, dtype=np.bool_), float(h), st, float(goal[0]),
+                  float(goal[1]), float(goal_radius), float(step), int(max_steps), path, res.reached, res.steps,
+                  res.end, res.entered_obstacle, res.length)
     if keep_path:
-        return res, [np.array(pp) for pp in paths]
+        return res, path[: res.steps[0] + 1].copy()
     return res
 
 
@@ -244,10 +307,12 @@ class FieldStats:
 
     ``min_grad`` [1/m]: min of the raw |grad V| over reachable non-goal cells; ``median_grad``
     [1/m]; ``flat_cells``: reachable non-goal cells whose raw |grad V| h is below round-off
-    (``ROUNDOFF`` = 64 eps, V is O(1)); ``free_cells``: reachable (solved) cells;
+    (``ROUNDOFF`` = 64 eps, V is O(1)) or below 10x the solver's relative residual (noise);
+    ``free_cells``: reachable (solved) cells;
     ``unreachable_cells``: free cells not 4-connected to the goal; ``remedy``: the flatness
     remedy used for ``descent``; ``remedy_levels``: nested relative solves it took;
-    ``flat_cells_after`` / ``min_descent`` [1/m]: the same measures on the remedied descent."""
+    ``flat_cells_after``: cells whose remedied descent is exactly 0; ``min_descent`` [1/m]:
+    min |descent| of the remedied field."""
 
     min_grad: float
     median_grad: float

@@ -724,9 +724,8 @@ class LabScene:
                 self.server.scene.remove_by_name("/runs")
             self._runs.clear()
             self._order.clear()
-            for h in self._plots.values():
-                h.remove()
-            self._plots.clear()
+            for h in self._plots.values():  # kept and reused: removing GUI elements leaves
+                h.visible = False  # tombstones in viser's buffer until a client connects
             self._plot_sig = None
             self._follow, self._playing, self._t_play = True, False, 0.0
             self.legend_md.content = "_No runs yet._"
@@ -811,9 +810,6 @@ class LabScene:
             self._dirty = False
             if self._plots_stale:
                 self._plots_stale = False
-                for h in self._plots.values():
-                    h.remove()
-                self._plots.clear()
                 self._plot_sig = None
                 self._build_plots()
             for run in self._runs.values():
@@ -914,11 +910,14 @@ class LabScene:
 
     # ------------------------------------------------------------------------ plots
     def _build_plots(self) -> None:
+        """One uPlot per quantity with one series per run (two per run for the controls).
+        Created on the first comparison, then reused: later comparisons reassign ``series``
+        and ``data`` together (``server.atomic``), so a long session creates no GUI churn."""
         runs = [self._runs[r] for r in self._order]
         if not runs:
             return
         x0 = np.array([0.0, 1e-3])
-        with self._plots_tab:
+        with self._plots_tab, self.server.atomic():
             for key, title in PLOTS:
                 series = [vu.Series(label="t [s]")]
                 if key == "controls":
@@ -931,10 +930,16 @@ class LabScene:
                     for r in runs:
                         series.append(vu.Series(label=r.controller, stroke=cm.to_hex(r.color), width=2))
                 data = (x0,) + tuple(np.zeros(2) for _ in series[1:])
-                self._plots[key] = self.server.gui.add_uplot(
-                    data=data, series=tuple(series), title=title,
-                    scales={"x": vu.Scale(time=False)}, aspect=2.0,
-                )
+                h = self._plots.get(key)
+                if h is None:
+                    self._plots[key] = self.server.gui.add_uplot(
+                        data=data, series=tuple(series), title=title,
+                        scales={"x": vu.Scale(time=False)}, aspect=2.0,
+                    )
+                else:
+                    h.series = tuple(series)
+                    h.data = data
+                    h.visible = True
 
     def plot_data(self, t_show: float | None = None) -> dict[str, tuple[np.ndarray, ...]]:
         """What the plots show at playhead ``t_show`` [s]: ``{plot key: (t (M,), y1 (M,), ...)}``

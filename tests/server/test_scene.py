@@ -384,13 +384,18 @@ def test_clear_runs_and_rebegin_reuses_names(server, lab, empty):
     lab.begin_runs([{"id": "a", "controller": "nadf", "color": None, "robot": "point"}])
     lab.clear_runs()
     assert not any(name.startswith("/runs/") for name in nodes(server))
-    assert lab._plots == {} and "No runs" in lab.legend_md.content
-    lab.begin_runs([{"id": "z", "controller": "apf", "color": None, "robot": "point"}])
-    assert "/runs/0/robot" in nodes(server)
+    assert all(not h.visible for h in lab._plots.values()) and "No runs" in lab.legend_md.content
+    plots = dict(lab._plots)
+    lab.begin_runs([{"id": "z", "controller": "apf", "color": None, "robot": "point"},
+                    {"id": "y", "controller": "nadf", "color": None, "robot": "point"}])
+    assert "/runs/0/robot" in nodes(server) and "/runs/1/robot" in nodes(server)
+    assert all(lab._plots[k] is plots[k] and lab._plots[k].visible for k in plots)  # reused, not re-created
+    assert [s["label"] for s in lab._plots["distance"].series] == ["t [s]", "apf", "nadf"]
+    assert len(lab._plots["controls"].data) == 1 + 2 * 2
     lab.push_samples("a", [0.0], [[1, 1, 0, 0]], [[0, 0]])  # a late run of the cleared comparison: ignored
     lab.finish_run("a", "cancelled", {})
     lab.flush()
-    assert lab.run_ids() == ["z"] and lab.run_samples("z") == 0 and "cancelled" not in lab.metrics_md.content
+    assert lab.run_ids() == ["z", "y"] and lab.run_samples("z") == 0 and "cancelled" not in lab.metrics_md.content
 
 
 def test_3d_view_lifts_robots_onto_the_surface(server, lab, empty):

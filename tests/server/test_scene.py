@@ -637,3 +637,52 @@ def test_a_diverging_run_draws_finite_geometry(server, lab, empty):
     assert np.all(np.isfinite(n["/runs/0/robot"].position)) and np.all(np.isfinite(n["/runs/0/robot"].wxyz))
     for series in lab.plot_data().values():
         assert all(np.all(np.isfinite(a)) and np.abs(a).max() <= 1e6 for a in series)
+
+
+def test_repeated_comparisons_do_not_grow_viser_buffer(server, lab, empty):
+    """No unbounded growth over a long session: names and plots are reused, so viser's persistent
+    message buffer (replayed to late joiners, only garbage-collected on connect) stays flat."""
+    sc, field = empty
+    lab.set_field(field, sc)
+    buf = server._websock_server.get_message_buffer()
+    t = np.linspace(0, 2, 60)
+    st, u = straight_run(t, sc.start, sc.goal)
+    sizes = []
+    for cycle in range(40):
+        k = 1 + cycle % 3
+        lab.begin_runs([{"id": f"r{i}", "controller": "nadf", "color": None, "robot": "point"} for i in range(k)])
+        for i in range(k):
+            lab.push_samples(f"r{i}", t, st, u)
+            lab.finish_run(f"r{i}", "reached", {"settling_time_s": 1.0})
+        lab.flush()
+        if cycle in (9, 39):
+            sizes.append(len(buf.message_from_id))
+    assert sizes[1] <= sizes[0] + 15, sizes
+
+
+def test_duck_typed_field_without_descent_or_trace(server, lab, empty):
+    """A minimal field (potential, grid, guidance) is enough; an all-NaN potential shows grey."""
+    from types import SimpleNamespace
+
+    sc, real = empty
+    g = real.grid
+    xs, ys = g.centers()
+    X, Y = np.meshgrid(xs, ys)
+    V = (X + Y) / (X + Y).max()  # linear potential: -grad V = -(1, 1) / max
+
+    def guidance(points, t=None, unit=False):
+        return np.tile([-1.0, -1.0], (len(points), 1))
+
+    f = SimpleNamespace(grid=g, potential=V, guidance=guidance)
+    lab.set_field(f, sc)
+    p = nodes(server)["/field/arrows"].points
+    d = p[:, 1, :2] - p[:, 0, :2]
+    assert len(p) > 0 and np.allclose(d / np.linalg.norm(d, axis=1, keepdims=True), -np.sqrt(0.5))
+    lab.streamlines_check.value = True  # no trace(): silently no streamlines
+    f2 = SimpleNamespace(grid=g, potential=np.full_like(V, np.nan), guidance=guidance,
+                         free=np.zeros_like(V, dtype=bool))
+    lab.set_field(f2, sc)
+    img = nodes(server)["/field/heatmap"].image
+    assert np.all(img == cm.NAN_GREY) and not nodes(server)["/field/arrows"].visible
+    lab.set_view("3d")  # nothing to build a surface from: no crash, no surface
+    assert "/field/surface" not in nodes(server)

@@ -31,7 +31,10 @@ CODES = {"kinematic": 0, "linear-damping": 1, "nadf": 2, "sliding-mode": 3}
 RUNNING, REACHED, COLLIDED = 0, 1, 2
 
 
-@njit(cache=True)
+# Hot-path helpers: ``_sample`` and ``_deriv`` touch the descent array and are inlined at the
+# numba IR level (a call with array arguments costs reference counting, ~40 ns, 4x per step);
+# the others take scalars only, which LLVM inlines by itself.
+@njit(cache=True, inline="always")
 def _sample(desc, h, x, y):
     ny, nx = desc.shape[0], desc.shape[1]
     fx = x / h - 0.5
@@ -54,49 +57,50 @@ def _sample(desc, h, x, y):
 
 
 @njit(cache=True)
-def _scaled(desc, h, x, y, p, gxl, gyl, has_goal):
-    gx, gy = _sample(desc, h, x, y)
-    if p[0] == 0.0:
-        return p[1] * gx, p[1] * gy
+def _scaled(gx, gy, x, y, scaling, K, a, tgx, tgy, has_goal):
+    if scaling == 0.0:
+        return K * gx, K * gy
     n = math.sqrt(gx * gx + gy * gy)
     if n == 0.0:
         return 0.0, 0.0
-    s = p[2] / n
+    s = a / n
     if has_goal:
-        d = math.sqrt((x - gxl) ** 2 + (y - gyl) ** 2)
+        d = math.sqrt((x - tgx) ** 2 + (y - tgy) ** 2)
         s *= min(1.0, d / 0.5)
     return s * gx, s * gy
 
 
 @njit(cache=True)
-def _control(code, p, vx, vy, ux, uy):
+def _control(code, p3, p4, p5, p6, vx, vy, ux, uy):
     if code == 0:
         return ux, uy
     if code == 1:
-        return ux - p[3] * vx, uy - p[3] * vy
+        return ux - p3 * vx, uy - p3 * vy
     if code == 2:
         n = math.sqrt(ux * ux + uy * uy)
         if n == 0.0:
-            return -p[5] * vx, -p[5] * vy
+            return -p5 * vx, -p5 * vy
         gx = ux / n
         gy = uy / n
         va = gx * vx + gy * vy
         vn = -gy * vx + gx * vy
-        if p[6] == 0.0:
+        if p6 == 0.0:
             va = min(va, 0.0)
-        return (ux + p[4] * vn * gy - p[3] * va * gx, uy - p[4] * vn * gx - p[3] * va * gy)
+        return (ux + p4 * vn * gy - p3 * va * gx, uy - p4 * vn * gx - p3 * va * gy)
     # sliding mode
-    sx = vx - p[3] * ux
-    sy = vy - p[3] * uy
-    if p[5] > 0.0:
-        return (-p[4] * min(max(sx / p[5], -1.0), 1.0), -p[4] * min(max(sy / p[5], -1.0), 1.0))
-    return -p[4] * np.sign(sx), -p[4] * np.sign(sy)
+    sx = vx - p3 * ux
+    sy = vy - p3 * uy
+    if p5 > 0.0:
+        return (-p4 * min(max(sx / p5, -1.0), 1.0), -p4 * min(max(sy / p5, -1.0), 1.0))
+    return -p4 * np.sign(sx), -p4 * np.sign(sy)
 
 
-@njit(cache=True)
-def _deriv(desc, h, code, p, minv, x, y, vx, vy, gxl, gyl, has_goal):
-    ux, uy = _scaled(desc, h, x, y, p, gxl, gyl, has_goal)
-    fx, fy = _control(code, p, vx, vy, ux, uy)
+@njit(cache=True, inline="always")
+def _deriv(desc, h, code, q, minv, x, y, vx, vy, tgx, tgy, has_goal):
+    # q = (scaling, K, a, p3, p4, p5, p6) as a tuple of floats
+    gx, gy = _sample(desc, h, x, y)
+    ux, uy = _scaled(gx, gy, x, y, q[0], q[1], q[2], tgx, tgy, has_goal)
+    fx, fy = _control(code, q[3], q[4], q[5], q[6], vx, vy, ux, uy)
     if code == 0:
         return fx, fy, 0.0, 0.0, fx, fy
     return vx, vy, fx * minv, fy * minv, fx, fy
@@ -140,7 +144,7 @@ def shape_clearance(x, y, rects, circles, pverts, poffs):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clear_fast(x, y, bound, lb, hl, rects, circles, pverts, poffs, width, height):
     """Exact clearance if it can be below ``bound``, else the wall distance (>= bound or exact).
 
@@ -171,11 +175,11 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
     gxl, gyl = tgoal[0], tgoal[1]  # the unit scaling's taper centre
     for i in prange(N):
         code = codes[i]
-        p = params[i]
+        prm = (params[i, 0], params[i, 1], params[i, 2], params[i, 3], params[i, 4], params[i, 5], params[i, 6])
         mi = minv[i]
         x, y, vx, vy = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
         if code == 0:
-            _, _, _, _, vx, vy = _deriv(desc, h, code, p, mi, x, y, vx, vy, gxl, gyl, has_goal)
+            _, _, _, _, vx, vy = _deriv(desc, h, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
         c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
         mc = c
         cexact = True
@@ -189,12 +193,12 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
             st = COLLIDED
         k = 0
         while k < nsteps and st == RUNNING:
-            a1, b1, c1, d1, _, _ = _deriv(desc, h, code, p, mi, x, y, vx, vy, gxl, gyl, has_goal)
-            a2, b2, c2, d2, _, _ = _deriv(desc, h, code, p, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
+            a1, b1, c1, d1, _, _ = _deriv(desc, h, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
+            a2, b2, c2, d2, _, _ = _deriv(desc, h, code, prm, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
                                           vx + 0.5 * dt * c1, vy + 0.5 * dt * d1, gxl, gyl, has_goal)
-            a3, b3, c3, d3, _, _ = _deriv(desc, h, code, p, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
+            a3, b3, c3, d3, _, _ = _deriv(desc, h, code, prm, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
                                           vx + 0.5 * dt * c2, vy + 0.5 * dt * d2, gxl, gyl, has_goal)
-            a4, b4, c4, d4, _, _ = _deriv(desc, h, code, p, mi, x + dt * a3, y + dt * b3,
+            a4, b4, c4, d4, _, _ = _deriv(desc, h, code, prm, mi, x + dt * a3, y + dt * b3,
                                           vx + dt * c3, vy + dt * d3, gxl, gyl, has_goal)
             nx_ = x + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
             ny_ = y + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
@@ -217,7 +221,7 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
                 nvy = vy + s * (nvy - vy)
                 st = COLLIDED
             if code == 0 and st == RUNNING:
-                _, _, _, _, nvx, nvy = _deriv(desc, h, code, p, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
+                _, _, _, _, nvx, nvy = _deriv(desc, h, code, prm, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
             pl += math.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
             mc = min(mc, cn)
             x, y, vx, vy, c, cexact, t = nx_, ny_, nvx, nvy, cn, exact, t1

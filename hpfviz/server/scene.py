@@ -301,7 +301,7 @@ class LabScene:
             seg = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1)
             seg3 = np.concatenate([seg, np.full((4, 2, 1), 0.002 * L)], axis=2)
             scene.add_line_segments(
-                "/layout/outline", seg3, np.full((4, 2, 3), 30, np.uint8), thickness=3.0, thickness_units="screen"
+                "/layout/outline", seg3, np.full((4, 2, 3), 30, np.uint8), thickness=4.0, thickness_units="screen"
             )
             self._draw_obstacles()
             r = 0.018 * L
@@ -648,7 +648,7 @@ class LabScene:
                 p3 = np.array([*start, self._z_at(start[None], 0.008 * self._L)[0]], np.float32)
                 run.chunks[0] = self.server.scene.add_line_segments(
                     f"/runs/{slot}/traj/0", np.stack([p3, p3])[None], np.broadcast_to(col, (1, 2, 3)).copy(),
-                    thickness=3.0, thickness_units="screen",
+                    thickness=4.0, thickness_units="screen",
                 )
                 run.sent[0] = 0
             self._build_plots()
@@ -894,7 +894,7 @@ class LabScene:
             cols = np.broadcast_to(run.color, (count, 2, 3)).copy()
             if h is None:
                 run.chunks[c] = scene.add_line_segments(
-                    f"/runs/{run.slot}/traj/{c}", seg, cols, thickness=3.0, thickness_units="screen"
+                    f"/runs/{run.slot}/traj/{c}", seg, cols, thickness=4.0, thickness_units="screen"
                 )
             else:
                 h.points = seg

@@ -33,7 +33,7 @@ room = hpfviz.load_scenario("paper-room")
 if quick:  # a coarser grid (0.1 m cells) solves in a fraction of the time
     room = room.model_copy(update={"world": room.world.model_copy(update={"resolution": 0.1})})
 
-fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), constrained_layout=True)
+fig, axes = plt.subplots(1, 2, figsize=(10.5, 5.4), constrained_layout=True)
 for ax, bc in zip(axes, ("neumann", "dirichlet")):
     sc = room.model_copy(update={"field": room.field.model_copy(update={"bc": bc})})
     field = hpfviz.solve_field(sc)

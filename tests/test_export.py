@@ -124,3 +124,20 @@ def test_cli_export_end_to_end(tmp_path, capsys):
     assert main(["export", str(sc), "--what", "trajectory", "--controller", "warp", "--out", str(tr)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "no scenario file or preset" in err and "warp" in err
+
+
+def test_map_cells_are_obstacles_for_the_simulator(tmp_path):
+    """A field that ignores the map leads the robot straight through a wall of map cells: the
+    simulator sees that wall only through MapGeometry (the CLI and the batch use it)."""
+    from hpfviz.field import solve_field
+    from hpfviz.scenario.maps import MapGeometry, scenario_from_map
+    from hpfviz.sim import simulate
+
+    rows = ["....@....." for _ in range(10)]
+    (tmp_path / "w.map").write_text("type octile\nheight 10\nwidth 10\nmap\n" + "\n".join(rows) + "\n")
+    sc = scenario_from_map(tmp_path / "w.map", (2.5, 5.5), (7.5, 5.5), resolution=1 / 3)
+    blind = solve_field(sc.model_copy(update={"map": None}))  # straight-line field of the empty room
+    plain = simulate(sc, "kinematic", {"K": 20.0}, field=blind, duration=100.0)
+    seen = simulate(MapGeometry(sc), "kinematic", {"K": 20.0}, field=blind, duration=100.0)
+    assert plain.status == "reached"
+    assert seen.status == "collided" and 4.0 <= seen.positions[-1, 0] <= 4.01

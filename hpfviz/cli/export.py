@@ -81,8 +81,11 @@ def run(args) -> int:
     if args.what in ("trajectory", "metrics", "gif"):
         from ..sim import simulate
 
+        from ..scenario.maps import MapGeometry
+
         params = params_arg(args.param)
-        results = [simulate(scenario, c.strip(), params, field=field, duration=args.duration, dt=args.dt)
+        geometry = MapGeometry(scenario) if scenario.map is not None else scenario  # map cells collide too
+        results = [simulate(geometry, c.strip(), params, field=field, duration=args.duration, dt=args.dt)
                    for c in args.controller.split(",") if c.strip()]
         if not results:
             raise UserError("--controller names no controller")

@@ -189,7 +189,8 @@ def fig21_23(ctx: FigureContext) -> FigureOutput:
     draw_world(ax, sc, path=path)
     for (name, run), c in zip(runs.items(), COLORS):
         p = run.states[:, :2]
-        ax.plot(p[:, 0], p[:, 1], color=c, lw=1.5, label=f"(16) '{name}' ({run.status})")
+        moved = float(run.metrics.get("path_length_m") or 0.0)
+        ax.plot(p[:, 0], p[:, 1], color=c, lw=1.5, label=f"(16) '{name}' ({run.status}, moved {moved:.2g} m)")
         at.plot(run.t, np.unwrap(run.states[:, 2]), color=c, lw=1.3, label=f"'{name}'")
     ax.legend(loc="lower right", fontsize=7)
     at.set_xlabel("t [s]")

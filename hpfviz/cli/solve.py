@@ -10,8 +10,8 @@ def register(sub) -> None:
     p.add_argument("scenario", help="scenario JSON file or preset name (see `hpfviz presets`)")
     p.add_argument("--bc", choices=["neumann", "dirichlet"], default=None,
                    help="boundary setting (default: the scenario's field.bc)")
-    p.add_argument("--solver", choices=["amg", "direct", "sor", "gmg"], default="amg",
-                   help="linear solver (default amg)")
+    p.add_argument("--solver", choices=["gmg", "amg", "direct", "sor"], default="gmg",
+                   help="linear solver: gmg geometric multigrid (default), amg pyamg, direct LU, sor baseline")
     p.add_argument("--tol", type=float, default=1e-10, help="relative residual to stop at (default 1e-10)")
     p.add_argument("--flatness", choices=["relative", "none"], default="relative",
                    help="flatness remedy for the descent field (default relative)")

@@ -165,7 +165,7 @@ def solve(
     goal,
     *,
     bc: str = "neumann",
-    method: str = "amg",
+    method: str = "gmg",
     tol: float = 1e-10,
     terminal_radius: float | None = None,
     regions=(),
@@ -176,7 +176,8 @@ def solve(
     """Solve the HPF of a layout.
 
     ``blocked (ny, nx)`` bool, ``grid`` its :class:`Grid`, ``start``/``goal`` (x, y) [m];
-    ``bc`` 'neumann' (eq. 1) or 'dirichlet'; ``method`` 'amg' | 'direct' | 'sor' | 'gmg';
+    ``bc`` 'neumann' (eq. 1) or 'dirichlet'; ``method`` 'gmg' (default: geometric multigrid,
+    :mod:`hpfviz.field.gmg`) | 'amg' (pyamg) | 'direct' (LU with factor reuse) | 'sor';
     ``tol`` relative residual; ``terminal_radius`` [m] of the start/goal disks (default
     h/2: the containing cell); ``regions`` NAHPF directional regions (objects with x, y, w, h,
     direction_deg, strength); ``warm`` a previous Field (initial guess / factor reuse);

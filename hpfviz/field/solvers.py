@@ -1,11 +1,11 @@
 """Linear solvers for the HPF system ``A v = b`` (:mod:`hpfviz.field.problem`).
 
+* ``gmg``    (the default) geometric multigrid for masked grids, :mod:`hpfviz.field.gmg`.
 * ``amg``    pyamg smoothed aggregation + CG; BLAS pinned to one thread around the setup
              (NOTES §1b: OpenBLAS threading made the setup 10-30x slower on 2 cores).
 * ``direct`` sparse LU (SuperLU).  Factorisation reuse for moving terminals lives in
              :class:`TerminalSolver` (grounded Laplacian / capacitance trick, NOTES §1b).
 * ``sor``    vectorised red-black SOR with Young's optimal omega — the teaching baseline.
-* ``gmg``    geometric multigrid for masked grids (:mod:`hpfviz.field.gmg`).
 
 Every iterative method stops on the relative residual ``|b - A v| / |b| <= tol``.
 """

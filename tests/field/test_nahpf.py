@@ -24,11 +24,11 @@ def lane_travel(path, region):
 def test_paths_obey_the_lane_direction(oneway, bc):
     lane = oneway.field.regions[0]
     d = np.array([np.cos(np.deg2rad(lane.direction_deg)), np.sin(np.deg2rad(lane.direction_deg))])
-    free = solve_field(oneway, method="direct", bc=bc, regions=())
+    free = solve_field(oneway, bc=bc, regions=())
     path_free = free.trace()
     # without the constraint the shortest way east is the wide lower corridor, against the lane
     assert (lane_travel(path_free, lane) @ d < 0).sum() > 20
-    f = solve_field(oneway, method="direct", bc=bc)
+    f = solve_field(oneway, bc=bc)
     assert f.info.nahpf_iterations >= 2
     path = f.trace()
     assert np.linalg.norm(path[-1] - np.array(oneway.goal)) <= f.goal_radius()

@@ -6,7 +6,8 @@ from hpfviz.scenario import load_scenario
 
 def test_paper_room_solves_and_traces_to_goal():
     sc = load_scenario("paper-room")
-    f = solve_field(sc, method="direct")
+    f = solve_field(sc)
+    assert f.info.method == "gmg"  # the default solver
     assert f.potential.shape == (200, 200) and f.descent.shape == (200, 200, 2)
     assert np.isnan(f.potential[~f.free]).all() and np.isfinite(f.potential[f.free]).all()
     path = f.trace()

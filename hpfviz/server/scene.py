@@ -346,7 +346,7 @@ class LabScene:
         v, f = meshing.merge_meshes([meshing.extrude(p, top) for p in polys])
         scene.add_mesh_simple(
             "/layout/obstacles", v, f, color=(70, 72, 84), flat_shading=True, side="double",
-            opacity=0.75 if self._mode == "3d" else None, cast_shadow=False, receive_shadow=False,
+            cast_shadow=False, receive_shadow=False,
         )
         edges = np.concatenate([np.stack([p, np.roll(p, -1, axis=0)], axis=1) for p in polys])
         edges3 = np.concatenate([edges, np.full((len(edges), 2, 1), top * 1.01)], axis=2)
@@ -356,8 +356,9 @@ class LabScene:
         )
 
     def _obstacle_height(self) -> float:
-        L = self._L
-        return self._lift() + 0.03 * L if self._mode == "3d" else 0.01 * L
+        """Obstacle prism height [m]: flat footprints in 2D; in 3D low blocks on the floor, seen
+        through the holes they cut in the potential surface (tall walls would hide the surface)."""
+        return (0.03 if self._mode == "3d" else 0.01) * self._L
 
     def _attach_drag(self, handle, key: str) -> None:
         @handle.on_drag

@@ -115,7 +115,6 @@ class RunTrace:
     metrics: dict | None = None
     # drawing bookkeeping
     shown: int = -1
-    shown_mode: str = ""
     sent: dict = dc_field(default_factory=dict)  # chunk index -> segments sent
     chunks: dict = dc_field(default_factory=dict)  # chunk index -> LineSegmentsHandle
     marker: Any = None

@@ -88,7 +88,16 @@ class LabScene:
     ``max_samples``: per-run history cap (older samples are thinned 2:1 beyond it).
     ``dock_panel``: dock viser's control panel on the right so it never covers the scene.
     ``on_edit``: called as ``on_edit({"start": [x, y]})`` / ``on_edit({"goal": [x, y]})`` when a
-    marker drag ends (from a viser worker thread)."""
+    marker drag ends (from a viser worker thread).
+
+    Beyond the S/V interface: :meth:`play`, :meth:`pause`, :meth:`live`, :meth:`seek` (the
+    timeline), :meth:`set_view` ("2d" | "3d"), :meth:`flush`, :meth:`close`,
+    :meth:`plot_data`, :meth:`camera_pose`; read-back for tests and the session:
+    ``arrow_count``, ``arrow_stride`` [cells], ``streamline_count``, ``heatmap_rgb``
+    (ny, nx, 3) uint8 (last heat map sent), ``message`` ((level, text) of the banner),
+    :attr:`view`, :attr:`playhead` [s], :meth:`run_ids`, :meth:`run_color`, :meth:`run_samples`;
+    GUI handles ``legend_md``, ``metrics_md``, ``message_md``, ``time_slider``,
+    ``speed_dropdown``, ``timeline_buttons``, ``view_button``, ``spacing_slider``, ``...``."""
 
     def __init__(
         self,
@@ -139,6 +148,8 @@ class LabScene:
         self.arrow_count = 0
         self.arrow_stride = 0
         self.streamline_count = 0
+        self.heatmap_rgb: np.ndarray | None = None
+        self.message: tuple[str, str] = ("info", "")
 
         self._build_gui()
         if dock_panel:
@@ -569,7 +580,7 @@ class LabScene:
         return {"position": (cx, cy - 1.25 * L, 1.0 * L), "look_at": (cx, cy, 0.15 * L), "fov": fov}
 
     def _apply_camera(self) -> None:
-        pose = self._pose = self.camera_pose()
+        pose = self.camera_pose()
         ic = self.server.initial_camera
         ic.fov = pose["fov"]
         ic.far = max(1000.0, 10 * self._L)
@@ -739,6 +750,7 @@ class LabScene:
         colour = {"info": "#555", "warning": "#b36b00", "error": "#c62828"}.get(level, "#555")
         if not text:
             self.message_md.content = ""
+            self.message = (level, "")
             return
         label = {"warning": "<b>Warning:</b> ", "error": "<b>Error:</b> "}.get(level, "")
         self.message_md.content = f'<span style="color:{colour}">{label}{html.escape(str(text))}</span>'

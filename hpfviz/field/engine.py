@@ -15,6 +15,7 @@ from .guidance import (
     ROUNDOFF,
     FieldStats,
     TraceBatch,
+    add_ghosts,
     sample_reflected,
     cell_descent,
     trace_batch,
@@ -30,8 +31,10 @@ class Field:
 
     ``potential (ny, nx)`` the true harmonic V (dimensionless, NaN off ``free``);
     ``descent (ny, nx, 2)`` = -grad V per cell [1/m] (x, y components) from the flatness-
-    remedied field (see :mod:`hpfviz.field.flatness`), 0 on the goal cells and off ``free``
-    (walls are handled when sampling, :meth:`guidance`); ``blocked``/``free`` ``(ny, nx)`` bool; ``start``,
+    remedied field (see :mod:`hpfviz.field.flatness`), 0 on the goal cells; obstacle cells next
+    to free space hold ghost vectors (normal component reflected) so that plain bilinear
+    sampling of this array respects walls two or more cells thick; :meth:`guidance` applies
+    the reflection per query instead, exact for one-cell walls too; ``blocked``/``free`` ``(ny, nx)`` bool; ``start``,
     ``goal`` (x, y) [m]; ``start_cells``/``goal_cells`` ``(ny, nx)`` bool terminal disks.
     """
 
@@ -221,8 +224,8 @@ def solve(
         remedy=flatness if levels > 0 else "none", remedy_levels=levels,
         flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
     )
-    descent = np.where(prob.domain[..., None], g, 0.0)
-    descent[g_cells] = 0.0
+    g = np.where(prob.domain[..., None], g, 0.0)
+    descent = add_ghosts(g, prob.domain)  # ghosts for plain-bilinear consumers (hpfviz.sim)
     info.solve_s = time.perf_counter() - t0
     return Field(
         grid=grid, bc=bc, start=tuple(map(float, start)), goal=tuple(map(float, goal)), blocked=blocked,

@@ -117,6 +117,47 @@ def sample_reflected(g: np.ndarray, free: np.ndarray, h: float, points: np.ndarr
             + out["C"] * (1 - tx) * ty + out["D"] * tx * ty)
 
 
+def add_ghosts(g: np.ndarray, domain: np.ndarray) -> np.ndarray:
+    """Fill non-domain cells next to the domain with ghost vectors ``(ny, nx, 2)``: the mean of
+    the free 4-neighbours' vectors with the component normal to the shared face reflected
+    (diagonal-only cells reflect both).  Plain bilinear sampling of the result then has zero
+    normal component on every wall face of walls at least two cells thick; for one-cell walls
+    the two sides share the ghost, which :func:`sample_reflected` avoids."""
+    ny, nx = domain.shape
+    out = g.copy()
+    acc = np.zeros_like(g)
+    cnt = np.zeros(domain.shape)
+
+    def shifted(a, dy, dx, fill):
+        r = np.full_like(a, fill)
+        ys = slice(max(dy, 0), ny + min(dy, 0))
+        yd = slice(max(-dy, 0), ny + min(-dy, 0))
+        xs = slice(max(dx, 0), nx + min(dx, 0))
+        xd = slice(max(-dx, 0), nx + min(-dx, 0))
+        r[yd, xd] = a[ys, xs]
+        return r  # r[iy, ix] = a[iy + dy, ix + dx]
+
+    for ddy, ddx, flip in ((0, 1, (-1, 1)), (0, -1, (-1, 1)), (1, 0, (1, -1)), (-1, 0, (1, -1))):
+        nb_in = shifted(domain, ddy, ddx, False)
+        nb_g = shifted(g, ddy, ddx, 0.0)
+        acc += np.where(nb_in[..., None], nb_g * np.array(flip), 0.0)
+        cnt += nb_in
+    need = ~domain & (cnt == 0)
+    if need.any():
+        acc_d = np.zeros_like(g)
+        cnt_d = np.zeros(domain.shape)
+        for ddy, ddx in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            nb_in = shifted(domain, ddy, ddx, False)
+            nb_g = shifted(g, ddy, ddx, 0.0)
+            acc_d += np.where(nb_in[..., None], -nb_g, 0.0)
+            cnt_d += nb_in
+        acc = np.where(need[..., None], acc_d, acc)
+        cnt = np.where(need, cnt_d, cnt)
+    ghost = ~domain & (cnt > 0)
+    out[ghost] = acc[ghost] / cnt[ghost][:, None]
+    return out
+
+
 def bilinear(arr: np.ndarray, h: float, points: np.ndarray) -> np.ndarray:
     """Plain bilinear samples of cell-centred ``arr (ny, nx, k)`` at world ``points (N, 2)``
     [m] (no wall treatment); points outside the world are clamped to the nearest centre."""

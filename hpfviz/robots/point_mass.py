@@ -56,7 +56,7 @@ class PointDynamic:
     def __init__(self, params: PointMassParams | None = None):
         self.params = params or PointMassParams()
 
-    def for_scenario(self, scenario) -> "PointDynamic":
+    def for_scenario(self, scenario) -> PointDynamic:
         return PointDynamic(_point_params(scenario))
 
     def initial_state(self, scenario) -> np.ndarray:
@@ -90,7 +90,7 @@ class PointKinematic:
     def __init__(self, params: PointMassParams | None = None):
         self.params = params or PointMassParams()
 
-    def for_scenario(self, scenario) -> "PointKinematic":
+    def for_scenario(self, scenario) -> PointKinematic:
         return PointKinematic(_point_params(scenario))
 
     def initial_state(self, scenario) -> np.ndarray:
@@ -108,4 +108,4 @@ class PointKinematic:
 
     def velocity(self, state: np.ndarray):
         """None: the velocity is the control, not part of the state (use rhs(state, u)[:, :2])."""
-        return None
+        return

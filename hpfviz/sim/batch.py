@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from typing import Any
 
 import numpy as np
@@ -191,7 +192,7 @@ def _fill_after_stop(traj: np.ndarray, steps: np.ndarray, record_every: int, X: 
 
 
 def _run_numba(ctx: Context, starts: np.ndarray, record_every: int) -> dict:
-    from .kernels import CODES, pack_geometry, pack_params, rk4_points
+    from .kernels import CODES, pack_geometry, pack_params, run_points
 
     N = len(starts)
     X = np.zeros((N, 4))
@@ -206,7 +207,7 @@ def _run_numba(ctx: Context, starts: np.ndarray, record_every: int) -> dict:
     rects, circles, pv, po = pack_geometry(ctx.shapes)
     goal = np.zeros(2) if ctx.goal is None else ctx.goal
     sampler: GridGuidance = ctx.sampler
-    rk4_points(sampler.d, sampler.h, np.full(N, CODES[ctx.controller.name], dtype=np.int64),
+    run_points(sampler.d, sampler.h, np.full(N, CODES[ctx.controller.name], dtype=np.int64),
                np.tile(pack_params(ctx.controller), (N, 1)), np.full(N, 1.0 / mass), X, ctx.dt, ctx.steps, goal, ctx.taper_goal_array(),
                ctx.goal is not None, eps, REST_SPEED_MPS, rects, circles, pv, po, ctx.width, ctx.height, *ctx.clearance_grid(),
                max(record_every, 1), rec, st, t_end, last_out, min_clear, path)

@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import math
 import weakref
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +72,7 @@ def check_timing(duration: float, dt: float) -> int:
                         "(set HPFVIZ_MAX_DURATION_S to raise it)")
     if dt > duration:
         raise UserError(f"dt {dt:g} s is longer than the duration {duration:g} s")
-    steps = int(math.ceil(duration / dt - 1e-9))
+    steps = math.ceil(duration / dt - 1e-9)
     if steps > limits.MAX_STEPS:
         raise UserError(f"duration / dt = {steps} steps exceeds the cap MAX_STEPS = {limits.MAX_STEPS} "
                         "(raise dt, shorten the duration, or set HPFVIZ_MAX_STEPS)")
@@ -142,7 +143,7 @@ class GridGuidance:
             return self.field.guidance(p, t=t, unit=unit)
         fx = min(max(float(p[0, 0]) / self.h - 0.5, 0.0), self.nx - 1.0)
         fy = min(max(float(p[0, 1]) / self.h - 0.5, 0.0), self.ny - 1.0)
-        if fx != fx or fy != fy:
+        if math.isnan(fx) or math.isnan(fy):
             return self.field.guidance(p, t=t, unit=unit)
         i0 = min(int(fx), self.nx - 2)
         j0 = min(int(fy), self.ny - 2)
@@ -346,7 +347,7 @@ class Stepper:
         done_steps = 0
         while done_steps < n and not self.done:
             t, x, dt = self.t, self.x, ctx.dt
-            x1, k1, u1 = rk4_step(ctx, t, x, dt, self._first)
+            x1, _, _ = rk4_step(ctx, t, x, dt, self._first)
             t1 = t + dt
             c1 = float(ctx.clearance(x1[:, 0:2])[0])
             finite = bool(np.all(np.isfinite(x1)))
@@ -404,7 +405,7 @@ class Stepper:
                          self.collision_time, "rk4", self.record_every)
 
 
-_TRACE_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_TRACE_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def kinematic_path(field, start) -> np.ndarray | None:
@@ -420,7 +421,7 @@ def kinematic_path(field, start) -> np.ndarray | None:
     if key not in cache:
         try:
             cache[key] = np.asarray(trace(key), dtype=float)
-        except Exception:  # a field whose trace cannot start here (e.g. a blocked start)
+        except Exception:  # noqa: BLE001 - any field's trace failing here only drops one metric
             cache[key] = None
     return cache[key]
 
@@ -477,7 +478,7 @@ def _stall_event(t, pos, vel, goal, eps):
 
 def _simulate_compiled(ctx: Context, record_every: int = 1) -> SimResult:
     """The same RK4 closed loop as :class:`Stepper`, run by the numba kernel (N = 1)."""
-    from .kernels import CODES, pack_geometry, pack_params, rk4_points
+    from .kernels import CODES, pack_geometry, pack_params, run_points
 
     kin = ctx.controller.model == "point-kinematic"
     X = np.zeros((1, 4))
@@ -489,11 +490,11 @@ def _simulate_compiled(ctx: Context, record_every: int = 1) -> SimResult:
     goal = np.zeros(2) if ctx.goal is None else ctx.goal
     mass = float(getattr(getattr(ctx.model, "params", None), "mass", 1.0))
     desc = ctx.sampler.d
-    rk4_points(desc, ctx.sampler.h, np.array([CODES[ctx.controller.name]]), pack_params(ctx.controller)[None, :],
+    run_points(desc, ctx.sampler.h, np.array([CODES[ctx.controller.name]]), pack_params(ctx.controller)[None, :],
                np.array([1.0 / mass]), X, ctx.dt, n, goal, ctx.taper_goal_array(), ctx.goal is not None,
                np.array([ctx.eps or 0.0]), REST_SPEED_MPS, rects, circles, pv, po, ctx.width, ctx.height, *ctx.clearance_grid(), 1, rec, *out)
     code, t_end = int(out[0][0]), float(out[1][0])
-    k = int(round(t_end / ctx.dt)) if code != 2 else int(math.ceil(t_end / ctx.dt - 1e-9))
+    k = round(t_end / ctx.dt) if code != 2 else math.ceil(t_end / ctx.dt - 1e-9)
     k = min(max(k, 0), n)
     R = rec[0, : k + 1]
     t = np.arange(k + 1) * ctx.dt

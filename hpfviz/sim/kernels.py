@@ -23,6 +23,7 @@ Status codes: 0 running / timeout, 1 reached, 2 collided.
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -135,9 +136,8 @@ def shape_clearance(x, y, rects, circles, pverts, poffs):
             den = ex * ex + ey * ey
             s = 0.0 if den == 0.0 else min(max(((x - x1) * ex + (y - y1) * ey) / den, 0.0), 1.0)
             dmin = min(dmin, math.sqrt((x - x1 - s * ex) ** 2 + (y - y1 - s * ey) ** 2))
-            if y1 != y2 and ((y1 > y) != (y2 > y)):
-                if x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-                    inside = not inside
+            if y1 != y2 and ((y1 > y) != (y2 > y)) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+                inside = not inside
         if dmin <= 1e-12:
             inside = True
         best = min(best, -dmin if inside else dmin)
@@ -152,14 +152,13 @@ def _clear_fast(x, y, bound, lb, hl, rects, circles, pverts, poffs, width, heigh
     the half diagonal, the SDF being 1-Lipschitz), so shapes are evaluated only near them."""
     cw = min(min(x, width - x), min(y, height - y))
     ny, nx = lb.shape[0], lb.shape[1]
-    ix = min(max(int(math.floor(x / hl)), 0), nx - 1) if math.isfinite(x) else 0
-    iy = min(max(int(math.floor(y / hl)), 0), ny - 1) if math.isfinite(y) else 0
+    ix = min(max(int(x // hl), 0), nx - 1) if math.isfinite(x) else 0
+    iy = min(max(int(y // hl), 0), ny - 1) if math.isfinite(y) else 0
     if lb[iy, ix] <= min(bound, cw):
         return min(cw, shape_clearance(x, y, rects, circles, pverts, poffs)), True
     return cw, False
 
 
-@njit(cache=True, parallel=True)
 def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
                rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
                status, t_end, last_out, min_clear, path_len):
@@ -244,6 +243,27 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
         last_out[i] = lo
         min_clear[i] = mc
         path_len[i] = pl
+
+
+def _copy(fn, name):
+    out = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    out.__qualname__ = name
+    out.__doc__ = fn.__doc__
+    return out
+
+
+PARALLEL_MIN_ROBOTS = 256
+"""Batches this large use the thread-parallel kernel; smaller ones (and single runs) the serial
+one, which compiles about 3x faster (numba caches both on first use)."""
+
+rk4_points_parallel = njit(cache=True, parallel=True)(_copy(rk4_points, "rk4_points_parallel"))
+rk4_points = njit(cache=True)(rk4_points)
+
+
+def run_points(*args):
+    """``rk4_points`` (see its doc), choosing the parallel kernel for large batches."""
+    n = args[5].shape[0]
+    (rk4_points_parallel if n >= PARALLEL_MIN_ROBOTS else rk4_points)(*args)
 
 
 def pack_geometry(shapes) -> tuple:

@@ -90,7 +90,7 @@ def main() -> None:
         t = time.perf_counter()
         sol = solve_ivp(lambda tt, y: ctx.deriv(tt, y[None, :])[0][0], (0.0, 20.0), x0, rtol=1e-6, atol=1e-9)
         ivp_wall += time.perf_counter() - t
-        ivp_steps += int(round(sol.t[-1] / dt))
+        ivp_steps += round(sol.t[-1] / dt)
     ivp_rate = ivp_steps / ivp_wall
     print(f"solve_ivp   : {args.ivp_robots} robots one by one, 20 s each: {ivp_rate:.3e} dt-steps/s")
     print(f"ratios      : numba/numpy = {nb_rate / np_rate:.1f}x, numba/solve_ivp = {nb_rate / ivp_rate:.0f}x, "

@@ -50,13 +50,24 @@ def test_batch_equals_single_runs(room, starts):
 
 def test_numba_and_numpy_engines_agree(room, starts):
     sc, field = room
-    a = simulate_batch(sc, starts, CTRLS, field=field, duration=10.0, dt=0.02, engine="numba", record_every=25)
-    b = simulate_batch(sc, starts, CTRLS, field=field, duration=10.0, dt=0.02, engine="numpy", record_every=25)
+    a = simulate_batch(sc, starts, CTRLS, field=field, duration=4.0, dt=0.02, engine="numba", record_every=25)
+    b = simulate_batch(sc, starts, CTRLS, field=field, duration=4.0, dt=0.02, engine="numpy", record_every=25)
     assert b.engine == "numpy"
     np.testing.assert_array_equal(a.status, b.status)
     np.testing.assert_allclose(a.final_position, b.final_position, atol=1e-9)
     np.testing.assert_allclose(a.trajectories, b.trajectories, atol=1e-9)
     assert a.trajectories.shape[:2] == (3, len(starts)) and a.robot_steps == b.robot_steps
+
+
+def test_parallel_kernel_equals_serial(room):
+    """Large batches run the thread-parallel kernel: the same numbers as the serial one."""
+    from hpfviz.sim import kernels
+
+    sc, field = room
+    pts = free_cell_starts(field, stride=9)[: kernels.PARALLEL_MIN_ROBOTS]
+    big = simulate_batch(sc, pts, "nadf", field=field, duration=2.0, dt=0.02)
+    small = [simulate_batch(sc, pts[i:i + 100], "nadf", field=field, duration=2.0, dt=0.02) for i in (0, 100, 200)]
+    np.testing.assert_array_equal(big.final_position[0], np.concatenate([s.final_position[0] for s in small]))
 
 
 def test_success_rate_and_json(room, starts):

@@ -19,7 +19,8 @@ test shows the check failing for an under-damped law.
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from hpfviz.field import solve_field

@@ -182,3 +182,14 @@ def test_result_json(room):
     assert {"controller", "params", "status", "events", "metrics", "t", "states", "controls", "energy"} <= set(doc)
     assert doc["params"]["Bd"] == 2.5 and len(doc["states"]) == len(doc["t"])
     assert "t" not in r.to_json(series=False)
+
+
+def test_nadf_with_phi_one_is_linear_damping_on_the_room(room):
+    """NOTES 3: replacing the unit step by 1 turns eq. 4 into eq. 3 - the whole closed loop agrees."""
+    sc, field = room
+    a = simulate(sc, "nadf", {"Bd": 0.7, "phi": "one"}, field=field, duration=20.0, dt=0.02, engine="python")
+    b = simulate(sc, "linear-damping", {"B": 0.7}, field=field, duration=20.0, dt=0.02)
+    np.testing.assert_allclose(a.states, b.states, atol=1e-10)
+    c = simulate(sc, "nadf", {"Bd": 0.7}, field=field, duration=20.0, dt=0.02)
+    n = min(len(c.t), len(b.t))
+    assert np.abs(c.states[:n] - b.states[:n]).max() > 0.1  # the step function matters

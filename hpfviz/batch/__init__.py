@@ -72,9 +72,11 @@ def auto_params(scenario, controllers: list[str], params: dict) -> tuple[dict[st
     return out, notes
 
 
-def random_free_starts(scenario, n: int, seed: int = 0) -> np.ndarray:
+def random_free_starts(scenario, n: int, seed: int = 0, margin: float = 0.0) -> np.ndarray:
     """``n`` distinct free cell centres (n, 2) [m] in the goal's connected free component, drawn
-    with ``numpy.random.default_rng(seed)`` (all of them if fewer exist)."""
+    with ``numpy.random.default_rng(seed)`` (all of them if fewer exist).  ``margin`` [m]: keep
+    only cells whose centre is at least this far from every blocked cell (distance transform of
+    the occupancy grid, to the blocked cell's edge) and from the outer wall."""
     from scipy import ndimage
 
     blocked = scenario.occupancy()
@@ -83,6 +85,13 @@ def random_free_starts(scenario, n: int, seed: int = 0) -> np.ndarray:
     gy, gx = grid.cell_of(np.array([scenario.goal]))[0]
     comp = labels == labels[gy, gx] if labels[gy, gx] else ~blocked
     comp[gy, gx] = False
+    if margin > 0:
+        h = grid.resolution
+        walled = np.pad(blocked, 1, constant_values=True)
+        clear = (ndimage.distance_transform_edt(~walled)[1:-1, 1:-1] - 0.5) * h
+        comp &= clear >= margin
+        if not comp.any():
+            raise UserError(f"no free cell is {margin} m clear of the obstacles")
     iy, ix = np.nonzero(comp)
     rng = np.random.default_rng(seed)
     pick = rng.choice(len(iy), size=min(int(n), len(iy)), replace=False)
@@ -92,8 +101,9 @@ def random_free_starts(scenario, n: int, seed: int = 0) -> np.ndarray:
 
 def plan(scenario, controllers: list[str], params: dict | None = None, scen: str | None = None,
          starts: int = 100, seed: int = 0, workers: int = 1, duration: float | None = None,
-         dt: float | None = None, limit: int | None = None) -> Plan:
-    """Build the task list (see the module docstring).  ``limit`` keeps the first lines of a scen."""
+         dt: float | None = None, limit: int | None = None, margin: float = 0.0) -> Plan:
+    """Build the task list (see the module docstring).  ``limit`` keeps the first lines of a scen;
+    ``margin`` [m] the clearance of random starts (:func:`random_free_starts`)."""
     from ..control import get_controller
     from ..scenario.maps import check_scen_fits, load_scen
 
@@ -121,7 +131,7 @@ def plan(scenario, controllers: list[str], params: dict | None = None, scen: str
     else:
         if starts < 1:
             raise UserError(f"--starts must be >= 1, got {starts}")
-        pts = random_free_starts(scenario, starts, seed)
+        pts = random_free_starts(scenario, starts, seed, margin)
         chunks = np.array_split(np.arange(len(pts)), max(1, min(len(pts), 4 * max(1, workers))))
         for ch in chunks:
             if len(ch):

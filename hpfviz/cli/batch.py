@@ -23,6 +23,8 @@ def register(sub) -> None:
                    help="controller parameter for every controller that has it (repeatable)")
     p.add_argument("--starts", type=int, default=100, metavar="N", help="random free starts (without --scen)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    p.add_argument("--margin", type=float, default=0.0, metavar="M",
+                   help="random starts at least M metres clear of obstacles and walls (default 0)")
     p.add_argument("--limit", type=int, default=None, metavar="N", help="use only the first N lines of --scen")
     p.add_argument("--workers", type=int, default=None, metavar="K", help="processes (default every core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://host:8786)")
@@ -55,7 +57,8 @@ def run(args) -> int:
     scenario = _adjust(target_from_args(args), args.resolution, args.inflate)
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
     p = plan(scenario, controllers, params_arg(args.param), scen=args.scen, starts=args.starts, seed=args.seed,
-             workers=args.workers or 1, duration=args.duration, dt=args.dt, limit=args.limit)
+             workers=args.workers or 1, duration=args.duration, dt=args.dt, limit=args.limit,
+             margin=args.margin)
     study = run_batch(p, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
     if args.success_map:
         success_map(study, scenario, args.success_map)

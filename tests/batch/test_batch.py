@@ -82,6 +82,11 @@ def test_random_starts_are_seeded_free_and_connected():
     occ, grid = sc.occupancy(), sc.grid()
     cells = grid.cell_of(a)
     assert not occ[cells[:, 0], cells[:, 1]].any()
+    # a margin keeps starts clear of the exact geometry by at least that much (up to half a cell)
+    c = random_free_starts(sc, 300, seed=0, margin=0.3)
+    clear = signed_clearance(c, sc.shapes(), sc.world.width, sc.world.height)
+    assert clear.min() >= 0.3 - 0.5 * grid.resolution
+    assert signed_clearance(a, sc.shapes(), 10.0, 10.0).min() < 0.3  # without a margin some are close
 
 
 def test_map_cells_join_the_exact_geometry():

@@ -11,6 +11,15 @@ from .problem import Problem, build_problem
 from .solvers import METHODS, SolveInfo
 
 __all__ = [
-    "Field", "SolveInfo", "FieldStats", "TraceBatch", "solve", "solve_field", "solve_problem", "Grid",
-    "Problem", "build_problem", "METHODS",
+    "METHODS",
+    "Field",
+    "FieldStats",
+    "Grid",
+    "Problem",
+    "SolveInfo",
+    "TraceBatch",
+    "build_problem",
+    "solve",
+    "solve_field",
+    "solve_problem",
 ]

@@ -6,7 +6,8 @@ Pure numpy/scipy/pyamg; the scenario is duck-typed in :func:`solve_field` (no py
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -16,8 +17,8 @@ from .guidance import (
     FieldStats,
     TraceBatch,
     add_ghosts,
-    sample_reflected,
     cell_descent,
+    sample_reflected,
     trace_batch,
     unitize,
 )
@@ -150,7 +151,7 @@ def raw_stats(V, g, domain, goal_cells, blocked, h, floor=0.0) -> tuple[float, f
     return float(mag.min()), float(np.median(mag)), flat
 
 
-def _initial_guess(prob: Problem, idx, warm: "Field | None", bc: str):
+def _initial_guess(prob: Problem, idx, warm: Field | None, bc: str):
     if warm is None or warm.potential.shape != prob.domain.shape:
         return None
     v = warm.potential[idx >= 0]
@@ -172,7 +173,7 @@ def solve(
     tol: float = 1e-10,
     terminal_radius: float | None = None,
     regions=(),
-    warm: "Field | None" = None,
+    warm: Field | None = None,
     progress=None,
     flatness: str = "relative",
 ) -> Field:

@@ -155,7 +155,7 @@ class Level:
     def shape(self):
         return self.m.shape
 
-    def coarsen(self) -> "Level":
+    def coarsen(self) -> Level:
         ny, nx = self.m.shape
         Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
         m = np.zeros((2 * Ny, 2 * Nx), dtype=bool)

@@ -33,7 +33,7 @@ class Grid:
     resolution: float  # h [m]
 
     @classmethod
-    def for_world(cls, width: float, height: float, resolution: float) -> "Grid":
+    def for_world(cls, width: float, height: float, resolution: float) -> Grid:
         nx = max(1, int(round(width / resolution)))
         ny = max(1, int(round(height / resolution)))
         return cls(nx=nx, ny=ny, resolution=float(resolution))

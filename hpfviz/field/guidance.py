@@ -200,7 +200,7 @@ class TraceBatch:
     length: np.ndarray
 
 
-from numba import njit  # noqa: E402  (compiled trace: ~50x the vectorised numpy loop)
+from numba import njit
 
 
 @njit(cache=True)

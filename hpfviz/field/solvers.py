@@ -222,7 +222,7 @@ class TerminalSolver:
             np.array_equal(self.domain, domain)
         ) and getattr(self, "_c", None) is not None and np.array_equal(self._c[0], cx) and np.array_equal(self._c[1], cy)
 
-    def remember(self, cx, cy) -> "TerminalSolver":
+    def remember(self, cx, cy) -> TerminalSolver:
         self._c = (cx.copy(), cy.copy())
         return self
 

@@ -236,11 +236,19 @@ class Context:
 
     def clearance_grid(self) -> tuple[np.ndarray, float]:
         """(lower bound of the shape clearance per cell (ny, nx) [m], cell size [m]) for the kernel;
-        cached on the context."""
+        cached per field and geometry (a precomputation like the descent array)."""
         if getattr(self, "_lb", None) is None:
             from .kernels import clearance_bound
 
-            self._lb = (clearance_bound(self.shapes, self.field.grid), float(self.field.grid.resolution))
+            try:
+                cache = _LB_CACHE.setdefault(self.field, {})
+            except TypeError:  # not weak-referenceable
+                cache = {}
+            key = tuple(self.shapes)
+            if key not in cache:
+                cache.clear()  # one geometry per field at a time
+                cache[key] = (clearance_bound(self.shapes, self.field.grid), float(self.field.grid.resolution))
+            self._lb = cache[key]
         return self._lb
 
     def _clearance1(self, x: float, y: float) -> float:
@@ -406,6 +414,7 @@ class Stepper:
 
 
 _TRACE_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LB_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def kinematic_path(field, start) -> np.ndarray | None:

@@ -11,7 +11,7 @@ Scene tree (node names are reused, never unique per update -- VISER.md 7.5)::
     /layout/outline            world border, line segments
     /layout/obstacles          every obstacle, one extruded mesh (polygons ear clipped)
     /layout/obstacle_edges     obstacle outlines, line segments
-    /layout/start, /layout/goal  draggable icospheres (drag end -> ``on_edit``)
+    /layout/start, /layout/goal  draggable icospheres (drag end -> ``on_edit``), each with a label
     /field/heatmap             potential V as an image (viridis, blocked cells grey)
     /field/arrows              guidance -grad V, ONE arrows node, <= max_arrows
     /field/streamlines         kinematic paths (Field.trace, eq. 2), one line-segments node
@@ -324,6 +324,9 @@ class LabScene:
                                             cast_shadow=False)
                     self._attach_drag(h, key)
                     self._markers[key] = h
+                    # a child of the marker, so it follows every move and drag
+                    scene.add_label(f"/layout/{key}/label", key, position=(0.0, 1.4 * r, 0.0),
+                                    font_screen_scale=0.8, anchor="bottom-center")
                 else:
                     h.position = (*p, self._marker_z(p))
             self._marker_radius = r

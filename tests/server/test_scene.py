@@ -182,6 +182,7 @@ def test_layout_and_field_nodes(server, lab, room):
                  "/layout/goal", "/field/heatmap", "/field/arrows"):
         assert name in n, name
     assert "/field/surface" not in n  # built lazily, on the first switch to 3D
+    assert n["/layout/goal/label"].text == "goal" and "/layout/start/label" in n
     assert np.allclose(n["/layout/start"].position[:2], sc.start)
     assert np.allclose(n["/layout/goal"].position[:2], sc.goal)
     # obstacles: the mesh spans exactly the union of the obstacle bounding boxes

@@ -15,6 +15,8 @@ def register(sub) -> None:
                    help="scenario a new session opens on (default paper-room)")
     p.add_argument("--max-sessions", type=int, default=None, metavar="N",
                    help="most browser sessions at once, each with its own viser scene (default 16)")
+    p.add_argument("--solver", default=None, metavar="METHOD",
+                   help="field solver of the sessions (amg, direct, gmg, sor; default: the field engine's)")
     p.add_argument("--log-level", default="warning", choices=["critical", "error", "warning", "info", "debug"],
                    help="uvicorn's log level (default warning)")
     p.set_defaults(func=run)
@@ -32,6 +34,12 @@ def run(args) -> int:
     if args.port == 0:
         raise UserError("--port 0 is not allowed: the page needs a known port")
     options = {"host": args.host, "port": args.port, "viser_port": args.viser_port, "scenario": args.scenario}
+    if args.solver is not None:
+        from ..field import METHODS
+
+        if args.solver not in METHODS:
+            raise UserError(f"--solver {args.solver!r} is not a field solver; choose one of {', '.join(METHODS)}")
+        options["solve_method"] = args.solver
     if args.max_sessions is not None:
         if args.max_sessions < 1:
             raise UserError(f"--max-sessions must be >= 1, got {args.max_sessions}")

@@ -43,18 +43,17 @@ def error_message(exc: BaseException) -> str:
 
 
 # --------------------------------------------------------------------------------- field
-def solve(scenario, warm=None):
-    """Solve the scenario's field (paper eq. 1), warm-started from ``warm`` when compatible."""
+def solve(scenario, warm=None, method: str | None = None):
+    """Solve the scenario's field (paper eq. 1), warm-started from ``warm`` when compatible;
+    ``method`` one of :func:`hpfviz.field.solve`'s methods (None: the engine's default)."""
     from ..field import solve_field
 
+    options = {} if method is None else {"method": method}
     if warm is not None:
         same = (getattr(warm, "grid", None) == scenario.grid() and getattr(warm, "bc", None) == scenario.field.bc)
         if same:
-            try:
-                return solve_field(scenario, warm=warm)
-            except TypeError:  # an engine without warm starts
-                pass
-    return solve_field(scenario)
+            return solve_field(scenario, warm=warm, **options)
+    return solve_field(scenario, **options)
 
 
 def field_json(field) -> dict[str, Any]:

@@ -17,6 +17,7 @@ Concurrency model
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import secrets
 import shutil
@@ -258,7 +259,7 @@ class Session:
                 self.events.publish("solving", revision=rev)
                 t0 = time.perf_counter()
                 try:
-                    field, error = engine.solve(scenario, warm=warm), None
+                    field, error = engine.solve(scenario, warm=warm, method=self.settings.solve_method), None
                 except Exception as exc:
                     field, error = None, engine.error_message(exc)
                     if not isinstance(exc, (UserError, ValueError)):
@@ -314,8 +315,26 @@ class Session:
                     continue
             self.request_solve()
 
+    async def await_field(self, timeout: float = 120.0):
+        """:meth:`current_field` for async handlers: waits without holding a worker thread
+        (a burst of requests on a session whose field is being re-solved never starves the
+        server's thread pool)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            with self.lock:
+                if self.closed:
+                    raise SessionNotFound(self.id)
+                ready = self.field_revision == self.revision and not self._solving
+            if ready:
+                return self.current_field(timeout=1.0)
+            if not self._solving:
+                self.request_solve()
+            if time.monotonic() > deadline:
+                raise CapacityError(f"the field solve did not finish within {timeout:g} s", 503)
+            await asyncio.sleep(0.02)
+
     # -- runs -------------------------------------------------------------------------
-    def start_runs(self, request) -> list[RunRecord]:
+    def start_runs(self, request, field=None) -> list[RunRecord]:
         """Start one run per requested controller (a comparison); returns their records.
 
         Validates every controller and parameter first (UserError naming the bad one); then
@@ -327,7 +346,8 @@ class Session:
         if request.duration is not None and request.duration > s.max_run_duration_s:
             raise UserError(f"duration: {request.duration:g} s exceeds this server's cap of {s.max_run_duration_s:g} s")
         specs = [engine.check_controller(c.controller, c.params) for c in request.controllers]
-        _, field = self.current_field()
+        if field is None:
+            _, field = self.current_field()
         with self.lock:
             scenario = self.scenario
         for i, spec in enumerate(specs):
@@ -463,6 +483,12 @@ class Session:
             self.cond.notify_all()
         self.cancel_runs(join=True, timeout=2.0)
         self.events.close()
+        close_scene = getattr(self.scene, "close", None)
+        if callable(close_scene):
+            try:
+                close_scene()  # its flush ticker
+            except Exception:
+                log.exception("closing the scene of session %s", self.id)
         if self.viser is not None:
             try:
                 self.viser.stop()

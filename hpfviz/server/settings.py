@@ -45,6 +45,9 @@ class ServerSettings(BaseSettings):
         min(limits.MAX_CELLS, 1024 * 1024), ge=4, description="Largest grid (nx * ny) an interactive session may use."
     )
     max_upload_bytes: int = Field(5 * 1024 * 1024, ge=1024, description="Largest request body / map upload [bytes].")
+    solve_method: str | None = Field(
+        None, description="Field solver of the sessions (hpfviz.field methods: amg, direct, gmg, sor); None: the engine's default."
+    )
     debounce_s: float = Field(0.03, ge=0, description="Edits closer than this [s] are solved once (the newest).")
     stream_hz: float = Field(20.0, gt=0, le=200, description="Rate at which run samples go to the scene/page [1/s].")
     max_arrows: int = Field(400, ge=1, description="Guidance arrows drawn in the viser scene.")

@@ -44,7 +44,7 @@ def export(
         return Response(export_.scenario_text(scenario), media_type="application/json",
                         headers=_attachment(f"{name}.json"))
     if what == "field":
-        _, field = s.current_field()
+        _, field = s.current_field(timeout=60.0)
         return Response(export_.field_bytes(field), media_type="application/octet-stream",
                         headers=_attachment(f"{name}-field.npz"))
     if what == "metrics":

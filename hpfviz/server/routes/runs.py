@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
+from starlette.concurrency import run_in_threadpool
 
 from .. import engine
 from ..schemas import PauseRequest, RunInfo, RunRequest, RunsInfo
@@ -19,17 +20,20 @@ def _runs(s) -> dict:
 
 
 @router.post("/sessions/{sid}/runs", response_model=RunsInfo, status_code=202)
-def start_runs(request: Request, sid: str, body: RunRequest):
+async def start_runs(request: Request, sid: str, body: RunRequest):
     """Start a comparison: one run per controller on the session's current field (cancels the
     comparison in flight).  Runs stream to the viser scene and the event stream; poll
     ``GET .../runs`` or listen to ``.../events`` for status and metrics."""
     s = session_of(request, sid)
-    records = s.start_runs(body)
+    for c in body.controllers:  # reject bad names/parameters before waiting for the field
+        engine.check_controller(c.controller, c.params)
+    _, field = await s.await_field()
+    records = await run_in_threadpool(s.start_runs, body, field)
     return {"paused": s.paused, "runs": [r.info() for r in records]}
 
 
 @router.get("/sessions/{sid}/runs", response_model=RunsInfo)
-def list_runs(request: Request, sid: str):
+async def list_runs(request: Request, sid: str):
     """Every kept run (newest last) with status, progress and metrics."""
     return _runs(session_of(request, sid))
 
@@ -67,7 +71,7 @@ def _run(s, run_id: str):
 
 
 @router.get("/sessions/{sid}/runs/{run_id}", response_model=RunInfo)
-def get_run(request: Request, sid: str, run_id: str):
+async def get_run(request: Request, sid: str, run_id: str):
     return _run(session_of(request, sid), run_id).info()
 
 

@@ -9,6 +9,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
 from fastapi.responses import StreamingResponse
+from starlette.concurrency import run_in_threadpool
 
 from ...errors import UserError
 from ...scenario import Obstacle, Scenario, load_scenario, preset_names
@@ -52,7 +53,7 @@ def delete_session(request: Request, sid: str):
 
 # ------------------------------------------------------------------------------ scenario
 @router.get("/sessions/{sid}/scenario", response_model=Scenario)
-def get_scenario(request: Request, sid: str, response: Response):
+async def get_scenario(request: Request, sid: str, response: Response):
     """The session's scenario, exactly as a scenario file (header ``X-Revision``)."""
     s = session_of(request, sid)
     with s.lock:
@@ -110,16 +111,16 @@ def delete_obstacle(request: Request, sid: str, index: int):
 
 # --------------------------------------------------------------------------------- field
 @router.post("/sessions/{sid}/solve", response_model=SolveResult)
-def solve(request: Request, sid: str):
+async def solve(request: Request, sid: str):
     """Solve (or wait for the solve in flight of) the current scenario; returns the field's
     stats (``Field.to_json()``: grid, solver, iterations, residual, timing, flat cells)."""
     s = session_of(request, sid)
-    rev, field = s.current_field()
+    rev, field = await s.await_field()
     return {"revision": rev, "field": engine.field_json(field)}
 
 
 @router.get("/sessions/{sid}/field")
-def field_preview(
+async def field_preview(
     request: Request, sid: str,
     size: int = Query(64, ge=4, le=256, description="Largest side of the downsampled potential [cells]."),
     arrows: int = Query(24, ge=2, le=64, description="Arrows per side of the arrow lattice."),
@@ -129,13 +130,13 @@ def field_preview(
     null where blocked), unit guidance arrows ``[x, y, ux, uy]``, and the field stats."""
     s = session_of(request, sid)
     if wait:
-        rev, field = s.current_field()
+        rev, field = await s.await_field()
     else:
         with s.lock:
             rev, field = s.field_revision, s.field
         if field is None:
             return {"revision": rev, "ready": False, "error": s.field_error}
-    out = engine.field_preview(field, max_side=size, arrows_side=arrows)
+    out = await run_in_threadpool(engine.field_preview, field, max_side=size, arrows_side=arrows)
     out.update(revision=rev, ready=True, error=None, stats=engine.field_json(field))
     return out
 

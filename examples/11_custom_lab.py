@@ -20,13 +20,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import viser  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import viser
 
-import hpfviz  # noqa: E402
-from hpfviz.errors import format_validation_error  # noqa: E402
-from hpfviz.server.scene import LabScene  # noqa: E402
+import hpfviz
+from hpfviz.errors import format_validation_error
+from hpfviz.server.scene import LabScene
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--quick", action="store_true", help="small and fast, exit at once (also HPFVIZ_QUICK=1)")

@@ -235,6 +235,17 @@ class Scenario(_Model):
     def shapes(self) -> list[geo.Shape]:
         return [o.to_shape() for o in self.obstacles]
 
+    def collision_shapes(self) -> list[geo.Shape]:
+        """The exact geometry a robot collides with: the obstacles plus, when a map is laid
+        over the world, its blocked cells as merged rectangles (``maps.map_rects``)."""
+        shapes = self.shapes()
+        if self.map is not None:
+            from .maps import map_rects
+
+            occ = self.map.load()
+            shapes += map_rects(occ.blocked, occ.resolution)
+        return shapes
+
     def grid(self) -> Grid:
         return self.world.grid()
 

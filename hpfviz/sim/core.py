@@ -19,6 +19,9 @@ Events, checked after every step:
   stopped early and ``settling_time_s`` is final.  Terminal.  Never declared without a goal
   (``field.goal is None``, e.g. the road field).
 - **timeout**: the horizon ``duration`` is over.
+- **diverged**: a state component became NaN/inf or exceeded ``DIVERGED_STATE`` (1e8, in its
+  own units) — an unstable closed loop or a step too large for a stiff one.  Terminal, status
+  ``timeout`` with a ``diverged`` event (the status set stays reached | collided | timeout).
 - **stalled** (informational, not terminal): speed below 1 mm/s for 2 s away from the goal,
   e.g. the classic APF in a local minimum.
 
@@ -197,7 +200,9 @@ class Context:
             self.taper_goal = np.array(grid.center_of(int(iy), int(ix)))
         # an analytic field (the road) has no walls: the world border is not an obstacle there
         world = None if self.analytic else getattr(scenario, "world", None)
-        self.shapes = scenario.shapes() if hasattr(scenario, "shapes") else []
+        # exact collision geometry: obstacles, plus a map's blocked cells when the scenario has one
+        shapes_of = getattr(scenario, "collision_shapes", None) or getattr(scenario, "shapes", None)
+        self.shapes = shapes_of() if shapes_of is not None else []
         self.width = getattr(world, "width", math.inf) if world is not None else math.inf
         self.height = getattr(world, "height", math.inf) if world is not None else math.inf
         self.x0 = (np.asarray(self.model.initial_state(scenario), dtype=float) if x0 is None
@@ -357,9 +362,16 @@ class Stepper:
             t, x, dt = self.t, self.x, ctx.dt
             x1, _, _ = rk4_step(ctx, t, x, dt, self._first)
             t1 = t + dt
+            if not np.all(np.abs(x1) <= DIVERGED_STATE):  # NaN, inf or numerically blown up
+                # the integrator (or the closed loop) diverged: stop honestly instead of
+                # carrying 1e51 states to the horizon (e.g. RK4 with dt > 2.785 / Kd)
+                self.t, self.k = t + dt, self.k + 1
+                self._finish("timeout", {"kind": "diverged", "t": self.t,
+                                         "max_abs_state": float(np.nanmax(np.abs(np.where(np.isfinite(x1), x1, np.inf))))})
+                break
             c1 = float(ctx.clearance(x1[:, 0:2])[0])
-            finite = bool(np.all(np.isfinite(x1)))
-            collided = c1 < 0 or not finite
+            finite = True
+            collided = c1 < 0
             if collided:
                 s = self._c / (self._c - c1) if finite and self._c > c1 else 1.0
                 t1 = t + s * dt
@@ -412,6 +424,9 @@ class Stepper:
                          np.array(self._cs), self.status if self.done else "timeout", list(self.events),
                          self.collision_time, "rk4", self.record_every)
 
+
+DIVERGED_STATE = 1e8
+"""A state component beyond this magnitude ends the run as diverged."""
 
 _TRACE_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _LB_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

@@ -32,6 +32,8 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
 
 ALPHA = 1.8
 COARSEST = 4096
+MAX_COARSE_LU = 120_000  # largest level solved by LU when coarsening would leak across walls
+LEAK_TOL = 0.002  # fraction of leaky blocks tolerated in a coarsening step
 NU = 2  # pre- and post-smoothing sweeps (each a red + a black half sweep)
 
 
@@ -174,6 +176,26 @@ class Level:
         cyc[0, :] = cyc[-1, :] = 0.0
         return Level(mc, cxc, cyc, dgc)
 
+    def leaky_blocks(self) -> int:
+        """Number of 2x2 blocks whose unknown cells are *not* connected inside the block: their
+        aggregate would join the two sides of a wall (a leak in the coarse problem)."""
+        ny, nx = self.m.shape
+        Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
+        m = np.zeros((2 * Ny, 2 * Nx), dtype=bool)
+        m[:ny, :nx] = self.m
+        cx = np.zeros((2 * Ny, 2 * Nx + 1))
+        cx[:ny, : nx + 1] = self.cx
+        cy = np.zeros((2 * Ny + 1, 2 * Nx))
+        cy[: ny + 1, :nx] = self.cy
+        nodes = m.reshape(Ny, 2, Nx, 2).sum(axis=(1, 3))
+        e_ab = cx[0::2, 1:-1:2] > 0  # (2J, 2I)-(2J, 2I+1)
+        e_cd = cx[1::2, 1:-1:2] > 0
+        e_ac = cy[1:-1:2, 0::2] > 0  # (2J, 2I)-(2J+1, 2I)
+        e_bd = cy[1:-1:2, 1::2] > 0
+        edges = e_ab.astype(int) + e_cd + e_ac + e_bd
+        comps = nodes - edges + (edges == 4)
+        return int((comps > 1).sum())
+
     def matrix(self):
         """Sparse matrix of this level over its mask (for the coarsest exact solve)."""
         import scipy.sparse as sp
@@ -204,7 +226,13 @@ class GMG:
     def __init__(self, fine: Level, alpha: float = ALPHA, nu: int = NU):
         self.levels = [fine]
         while self.levels[-1].m.sum() > COARSEST and min(self.levels[-1].shape) > 2:
-            self.levels.append(self.levels[-1].coarsen())
+            lv = self.levels[-1]
+            # stop coarsening where aggregates would leak across walls (thin maze walls at the
+            # coarse scale): a leaky coarse problem is a poor preconditioner (10x iterations);
+            # the exact coarse solve is affordable up to MAX_COARSE_LU cells
+            if lv.m.sum() <= MAX_COARSE_LU and lv.leaky_blocks() > LEAK_TOL * lv.m.sum() / 4:
+                break
+            self.levels.append(lv.coarsen())
         from .solvers import spd_lu
 
         A, idx = self.levels[-1].matrix()

@@ -137,3 +137,29 @@ def test_goal_drag_reuses_the_factorisation(small_room, bc):
         assert dragged.info.reused_factor and dragged.info.setup_s == 0.0
         assert dragged.info.residual < 1e-12
         assert np.nanmax(np.abs(dragged.potential - fresh.potential)) <= 1e-9
+
+
+def _maze_at(n):
+    import json
+
+    from hpfviz.scenario import load_scenario, parse_scenario
+
+    d = json.loads(load_scenario("maze").model_dump_json())
+    d["world"]["resolution"] = d["world"]["height"] / n
+    return parse_scenario(json.dumps(d))
+
+
+@pytest.mark.parametrize("leak_guard", [True, False])
+def test_gmg_iterations_stay_low_when_walls_are_thin_at_coarse_scales(monkeypatch, leak_guard):
+    """Mazes whose walls vanish at coarse scales: without the leak guard the coarse problems
+    connect neighbouring corridors and PCG needs many times more iterations."""
+    from hpfviz.field import gmg, solve_field
+
+    if not leak_guard:
+        monkeypatch.setattr(gmg, "LEAK_TOL", float("inf"))
+    f = solve_field(_maze_at(400), flatness="none")
+    assert f.info.residual <= 1e-10
+    if leak_guard:
+        assert f.info.iterations <= 20
+    else:
+        assert f.info.iterations > 30  # documents why the guard exists

@@ -7,7 +7,7 @@ const params = new URLSearchParams(location.search);
 const viewOnly = params.get("mode") === "view";
 const state = {
   sid: null, scenario: null, revision: -1, history: [], future: [], controllers: [],
-  runs: [], trajectories: {}, paused: false, pending: null, inflight: false, lastField: null,
+  runs: [], trajectories: {}, paused: false, pending: null, inflight: false, lastField: null, dragBase: null,
 };
 window.hpfviz = state;   // for debugging and the browser tests
 
@@ -70,6 +70,7 @@ async function loadScenario() {
 // field (debounced, warm-started).  While dragging, edits are throttled; a rejected edit shows
 // the server's message and the editor snaps back to the last accepted layout.
 function onEdit(candidate, { final }) {
+  if (!final && !state.dragBase) state.dragBase = state.scenario;   // undo returns to before the drag
   state.pending = { candidate, final };
   if (!state.inflight) flush();
 }
@@ -77,7 +78,8 @@ async function flush() {
   const job = state.pending;
   if (!job) return;
   state.pending = null; state.inflight = true;
-  const before = state.scenario;
+  const before = job.final && state.dragBase ? state.dragBase : state.scenario;
+  if (job.final) state.dragBase = null;
   try {
     const res = await api("PUT", sess("/scenario"), job.candidate);
     state.scenario = res.scenario; state.revision = res.revision;

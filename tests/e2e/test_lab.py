@@ -204,3 +204,35 @@ def test_sessions_are_isolated_and_shareable(server, browser):
     assert c.locator("button[data-tool=rect]").is_disabled()
     for p in (a, b, c):
         p.close()
+
+
+def test_polygon_move_resize_undo_redo_delete(server, browser):
+    page = browser.new_page(viewport={"width": 800, "height": 600})
+    page.goto(server + "/?viser=off")
+    page.wait_for_function("document.querySelector('#status').textContent.includes('field rev')", timeout=90_000)
+    obstacles = lambda: page.evaluate("window.hpfviz.scenario.obstacles")
+    n0 = len(obstacles())
+    wall0 = obstacles()[0]
+    page.click("button[data-tool=polygon]")
+    for pt in [(2.5, 2.5), (3.5, 2.5), (3.0, 3.2)]:
+        page.mouse.click(*world_to_page(page, *pt))
+    page.keyboard.press("Enter")
+    page.wait_for_function(f"window.hpfviz.scenario.obstacles.length === {n0 + 1}")
+    assert obstacles()[-1] == {"kind": "polygon", "points": [[2.5, 2.5], [3.5, 2.5], [3.0, 3.2]]}
+    page.click("button[data-tool=select]")
+    drag(page, (3.0, 2.8), (2.8, 2.6))  # move it by (-0.2, -0.2)
+    page.wait_for_function("window.hpfviz.scenario.obstacles.at(-1).points[0][0] === 2.3")
+    # resize the wall by its upper-right handle, then undo restores the wall as it was before the drag
+    page.mouse.click(*world_to_page(page, wall0["x"] + 0.1, 1.0))
+    drag(page, (wall0["x"] + wall0["w"], wall0["h"]), (wall0["x"] + wall0["w"] + 0.2, wall0["h"] + 0.3))
+    page.wait_for_function(f"Math.abs(window.hpfviz.scenario.obstacles[0].h - {wall0['h'] + 0.3}) < 1e-6")
+    page.click("#undo")
+    page.wait_for_function(f"Math.abs(window.hpfviz.scenario.obstacles[0].h - {wall0['h']}) < 1e-6")
+    assert obstacles()[0] == wall0
+    page.click("#redo")
+    page.wait_for_function(f"Math.abs(window.hpfviz.scenario.obstacles[0].h - {wall0['h'] + 0.3}) < 1e-6")
+    page.click("#delete")  # the wall is still selected
+    page.wait_for_function(f"window.hpfviz.scenario.obstacles.length === {n0}")
+    sid = page.evaluate("window.hpfviz.sid")
+    assert httpx.get(f"{server}/api/sessions/{sid}/scenario", timeout=10).json()["obstacles"] == obstacles()
+    page.close()

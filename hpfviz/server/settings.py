@@ -48,7 +48,10 @@ class ServerSettings(BaseSettings):
     solve_method: str | None = Field(
         None, description="Field solver of the sessions (hpfviz.field methods: amg, direct, gmg, sor); None: the engine's default."
     )
-    debounce_s: float = Field(0.03, ge=0, description="Edits closer than this [s] are solved once (the newest).")
+    debounce_s: float = Field(
+        0.0, ge=0, description="Wait this long [s] before solving an edit. 0 is fine: while a solve runs, newer edits "
+        "coalesce into one next solve (the newest layout) anyway.",
+    )
     stream_hz: float = Field(20.0, gt=0, le=200, description="Rate at which run samples go to the scene/page [1/s].")
     max_arrows: int = Field(400, ge=1, description="Guidance arrows drawn in the viser scene.")
     viser: bool = Field(True, description="Start a viser server per session (off: API only, no 3D scene).")

@@ -53,14 +53,17 @@ def main() -> None:
     from hpfviz.server.settings import ServerSettings
 
     done: dict[int, float] = {}
+    drawn: dict[int, float] = {}
     cond = threading.Condition()
     scenes = []
 
     class TimedScene(LabScene):
         def set_field(self, field, scenario):
+            t0 = time.perf_counter()
             super().set_field(field, scenario)
             with cond:
                 done[id(field)] = time.perf_counter()
+                drawn[id(field)] = done[id(field)] - t0
                 cond.notify_all()
 
     def factory(server):
@@ -88,7 +91,7 @@ def main() -> None:
             cold.append(time.perf_counter() - t0)
         cold_s = min(cold)
 
-        lat, solve_s = [], []
+        lat, solve_s, draw_s = [], [], []
         box = dict(sc["obstacles"][3])
         for k in range(args.moves):
             box["x"] = round(sc["obstacles"][3]["x"] + 0.05 * (k % 4 + 1), 4)
@@ -106,6 +109,7 @@ def main() -> None:
             t1 = done[id(f)]
             lat.append(t1 - t0)
             solve_s.append(f.info.solve_s)
+            draw_s.append(drawn[id(f)])
         print(f"first (cold) solve in the app: {first['field']['solve_s'] * 1e3:.0f} ms ({first['field']['solver']})")
         print(f"cold solve_field baseline     : {cold_s * 1e3:.1f} ms (best of 3)")
         med = statistics.median(lat)
@@ -113,6 +117,8 @@ def main() -> None:
               f"max {max(lat) * 1e3:.1f} ms over {len(lat)} moves")
         print(f"  of which warm solve         : median {statistics.median(solve_s) * 1e3:.1f} ms "
               f"(warm_started={f.info.warm_started})")
+        print(f"  of which scene.set_field    : median {statistics.median(draw_s) * 1e3:.1f} ms "
+              "(heat map, arrows, surface; the rest is HTTP, validation, check_layout)")
         print(f"ratio edit latency / cold solve: {med / cold_s:.2f}")
         print(f"target 150 ms: {'met' if med <= 0.150 else 'NOT met'}")
 

@@ -68,8 +68,8 @@ async def main_async(args) -> int:
     import websockets
 
     port = free_port()
-    log = tempfile.TemporaryFile(mode="w+")  # never a pipe: a full pipe would block the server
-    proc = subprocess.Popen([sys.executable, "-m", "hpfviz", "serve", "--port", str(port), "--scenario", "empty",
+    log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - never a pipe: a full pipe would block the server
+    proc = subprocess.Popen([sys.executable, "-m", "hpfviz", "serve", "--port", str(port), "--scenario", "empty",  # noqa: ASYNC220
                              "--max-sessions", str(args.clients + 4)], stdout=log, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
     limits = httpx.Limits(max_connections=200, max_keepalive_connections=50)

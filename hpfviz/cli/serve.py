@@ -67,7 +67,10 @@ def run(args) -> int:
                             timeout_graceful_shutdown=3)
     server = uvicorn.Server(config)
     try:
-        server.run()
+        server.run()  # Ctrl-C: uvicorn shuts down gracefully (the lifespan stops every viser server)
+    except KeyboardInterrupt:
+        print("hpfviz: live lab stopped", flush=True)
+        return 0
     except OSError as exc:  # lost a race for the port after the check
         raise UserError(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror or exc}") from None
     if not server.started:

@@ -141,6 +141,8 @@ function listen() {
       if (ev.ok) refreshField();
       else { setStatus("field", `field: ${ev.error}`); showError(ev.error); }
     } else if (ev.kind === "solving") setStatus("field", `field: solving revision ${ev.revision}…`);
+    else if (ev.kind === "solve-progress") setStatus("field", `field: solving revision ${ev.revision}: iteration ${ev.iteration}, ` +
+      `residual ${ev.residual.toExponential(1)}, ${ev.elapsed_s.toFixed(1)} s`);
     else if (ev.kind === "scenario" && ev.revision > state.revision) loadScenario();   // edited elsewhere (shared link, viser)
     else if (ev.kind === "run") updateRun(ev.run);
     else if (ev.kind === "runs") { if (!ev.runs.length) { state.runs = []; state.trajectories = {}; } else ev.runs.forEach(updateRun); renderRuns(); }

@@ -43,12 +43,15 @@ def error_message(exc: BaseException) -> str:
 
 
 # --------------------------------------------------------------------------------- field
-def solve(scenario, warm=None, method: str | None = None):
+def solve(scenario, warm=None, method: str | None = None, progress=None):
     """Solve the scenario's field (paper eq. 1), warm-started from ``warm`` when compatible;
-    ``method`` one of :func:`hpfviz.field.solve`'s methods (None: the engine's default)."""
+    ``method`` one of :func:`hpfviz.field.solve`'s methods (None: the engine's default);
+    ``progress(iteration, residual)`` is called by the iterative solvers."""
     from ..field import solve_field
 
     options = {} if method is None else {"method": method}
+    if progress is not None:
+        options["progress"] = progress
     if warm is not None:
         same = (getattr(warm, "grid", None) == scenario.grid() and getattr(warm, "bc", None) == scenario.field.bc)
         if same:

@@ -258,8 +258,18 @@ class Session:
                     rev, scenario, warm = self.revision, self.scenario, self.field
                 self.events.publish("solving", revision=rev)
                 t0 = time.perf_counter()
+                last = [t0]
+
+                def progress(iteration, residual, rev=rev, last=last, t0=t0):
+                    now = time.perf_counter()
+                    if now - last[0] >= 0.2:  # long solves report 5 times a second
+                        last[0] = now
+                        self.events.publish("solve-progress", revision=rev, iteration=int(iteration),
+                                            residual=float(residual), elapsed_s=now - t0)
+
                 try:
-                    field, error = engine.solve(scenario, warm=warm, method=self.settings.solve_method), None
+                    field, error = engine.solve(scenario, warm=warm, method=self.settings.solve_method,
+                                                progress=progress), None
                 except Exception as exc:
                     field, error = None, engine.error_message(exc)
                     if not isinstance(exc, (UserError, ValueError)):
@@ -454,6 +464,22 @@ class Session:
             for th in threads:
                 if th is not threading.current_thread():
                     th.join(timeout)
+
+    def stream_closed(self) -> None:
+        """An event stream (a page) of this session closed: when it was the last one and no
+        page reconnects within ``leave_grace_s``, the runs in flight are cancelled (the user
+        left).  API-only clients never open a stream, so their runs are never cancelled here."""
+        if self.events.subscribers or self.closed:
+            return
+
+        def check():
+            if not self.events.subscribers and not self.closed and self.running():
+                log.info("session %s: last page left, cancelling its runs", self.id)
+                self.cancel_runs()
+
+        timer = threading.Timer(self.settings.leave_grace_s, check)
+        timer.daemon = True
+        timer.start()
 
     def set_paused(self, paused: bool) -> None:
         (self._unpaused.clear if paused else self._unpaused.set)()

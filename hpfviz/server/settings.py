@@ -35,6 +35,9 @@ class ServerSettings(BaseSettings):
     session_idle_s: float = Field(1800.0, gt=0, description="A session unused this long [s] is closed.")
     max_sims_per_session: int = Field(4, ge=1, description="Concurrent simulations of one session.")
     max_sims_total: int = Field(8, ge=1, description="Concurrent simulations of the whole server.")
+    leave_grace_s: float = Field(
+        10.0, ge=0, description="Runs are cancelled this long [s] after a session's last page left (a reload is quicker)."
+    )
     max_controllers_per_run: int = Field(8, ge=1, description="Controllers in one comparison request.")
     max_run_duration_s: float = Field(
         300.0, gt=0, le=limits.MAX_DURATION_S, description="Longest simulated horizon of one lab run [s]."

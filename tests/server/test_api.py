@@ -366,3 +366,15 @@ def test_scenario_may_not_name_server_files(shared):
     d["map"] = {"path": "/etc/hostname", "kind": "image", "cell_size": 0.2}
     r = client.put(f"/api/sessions/{session}/scenario", json=d)
     assert r.status_code == 422 and "uploaded" in r.json()["message"]
+
+
+def test_runs_are_cancelled_when_the_last_page_leaves():
+    with make_client(leave_grace_s=0.2) as c:
+        sid = c.post("/api/sessions", json={"scenario": SMALL}).json()["id"]
+        c.post(f"/api/sessions/{sid}/solve")
+        rid = c.post(f"/api/sessions/{sid}/runs", json={"controllers": [{"controller": "nadf"}], "duration": 200,
+                                                        "speed": 2}).json()["runs"][0]["id"]
+        r = c.get(f"/api/sessions/{sid}/events", params={"max_events": 1})  # a page that opens and closes
+        assert r.text.startswith("data: ")
+        runs = wait_runs(c, sid, timeout=10)
+        assert runs[0]["id"] == rid and runs[0]["status"] == "cancelled"

@@ -147,8 +147,10 @@ async def events(
     request: Request, sid: str,
     max_events: int | None = Query(None, ge=1, description="Close the stream after this many events (scripts)."),
 ):
-    """Server-sent events: ``scenario``, ``solving``, ``field``, ``runs``, ``run`` (progress and
-    final status), ``paused``, ``error``; the first event (``hello``) carries the current state."""
+    """Server-sent events: ``scenario``, ``solving``, ``solve-progress`` (iteration, residual),
+    ``field``, ``runs``, ``run`` (progress and final status), ``paused``, ``error``; the first
+    event (``hello``) carries the current state.  When the last stream of a session closes and
+    none reopens within ``leave_grace_s``, its runs are cancelled (the user left)."""
     s = session_of(request, sid)
     sub = s.events.subscribe(asyncio.get_running_loop())
     hello = {"kind": "hello", "seq": 0, "revision": s.revision, "field_revision": s.field_revision,
@@ -172,6 +174,7 @@ async def events(
                 sent += 1
         finally:
             s.events.unsubscribe(sub)
+            s.stream_closed()
 
     return StreamingResponse(stream(), media_type="text/event-stream",
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

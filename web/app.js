@@ -104,12 +104,18 @@ async function replaceScenario(sc, { recordHistory = true } = {}) {
     return true;
   } catch (err) { showError(err.message); return false; }
 }
+// undo/redo act on accepted layouts only: first let the edit in flight (e.g. a drag's mouse-up) settle
+function settled() {
+  return new Promise((resolve) => { const check = () => (state.inflight || state.pending ? setTimeout(check, 20) : resolve()); check(); });
+}
 async function undo() {
+  await settled();
   if (!state.history.length) return;
   const prev = state.history.pop(), cur = state.scenario;
   if (await replaceScenario(prev, { recordHistory: false })) state.future.push(cur); else state.history.push(prev);
 }
 async function redo() {
+  await settled();
   if (!state.future.length) return;
   const next = state.future.pop(), cur = state.scenario;
   if (await replaceScenario(next, { recordHistory: false })) state.history.push(cur); else state.future.push(next);

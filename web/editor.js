@@ -160,7 +160,7 @@ export class Editor {
     if (i >= 0) this.drag = { kind: "move", from: p, orig: clone(sc.obstacles[i]) };
     this.draw();
   }
-  move(e) {
+  move(e, send = true) {
     if (!this.drag || !this.scenario) return;
     const p = this.clampIn(this.snapped(this.toWorld(e)));
     const sc = this.scenario, d = this.drag;
@@ -188,9 +188,10 @@ export class Editor {
       else o.points[d.id] = p;
       sc.obstacles[this.selected] = o;
     }
-    this.emit(false);
+    if (send) this.emit(false); else this.draw();
   }
   up(e) {
+    this.move(e, false);   // the release point counts (moves may be coalesced away before it)
     const d = this.drag;
     this.drag = null;
     if (!d) return;

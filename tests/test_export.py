@@ -128,7 +128,7 @@ def test_cli_export_end_to_end(tmp_path, capsys):
 
 def test_map_cells_are_obstacles_for_the_simulator(tmp_path):
     """A field that ignores the map leads the robot straight through a wall of map cells: the
-    simulator sees that wall only through MapGeometry (the CLI and the batch use it)."""
+    simulator sees that wall itself (Scenario.collision_shapes) and through MapGeometry alike."""
     from hpfviz.field import solve_field
     from hpfviz.scenario.maps import MapGeometry, scenario_from_map
     from hpfviz.sim import simulate
@@ -139,5 +139,5 @@ def test_map_cells_are_obstacles_for_the_simulator(tmp_path):
     blind = solve_field(sc.model_copy(update={"map": None}))  # straight-line field of the empty room
     plain = simulate(sc, "kinematic", {"K": 20.0}, field=blind, duration=100.0)
     seen = simulate(MapGeometry(sc), "kinematic", {"K": 20.0}, field=blind, duration=100.0)
-    assert plain.status == "reached"
-    assert seen.status == "collided" and 4.0 <= seen.positions[-1, 0] <= 4.01
+    for run in (plain, seen):
+        assert run.status == "collided" and 4.0 <= run.positions[-1, 0] <= 4.01

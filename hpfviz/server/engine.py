@@ -151,7 +151,11 @@ def run_streaming(
     ``on_chunk`` may raise to abort the run (cancellation); the exception propagates.
     ``chunk_s`` [s] is the simulated time per chunk (None: about 40 chunks per run)."""
     from .. import sim
+    from ..field.analytic import field_for
 
+    # a scenario with an analytic field (the paper's road, Fig. 13/20) runs on that field,
+    # not on the grid field the session solved for its picture
+    field = field_for(scenario) or field
     dt = sim.DEFAULT_DT_S if dt is None else dt
     steps = max(1, math.ceil(duration / dt))
     every = max(1, math.ceil(steps / max_samples))

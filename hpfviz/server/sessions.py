@@ -388,7 +388,8 @@ class Session:
             raise
         self._scene("clear_runs")
         self._scene("begin_runs", [
-            {"id": r.id, "controller": r.controller, "color": r.color, "robot": r.robot} for r in records
+            {"id": r.id, "controller": r.controller, "color": r.color, "robot": r.robot, "params": r.params}
+            for r in records  # params: the scene's energy plot needs the raw gain K
         ])
         self.events.publish("runs", runs=[r.info() for r in records])
         for rec in records:

@@ -36,10 +36,12 @@ RUNNING, REACHED, COLLIDED = 0, 1, 2
 # numba IR level (a call with array arguments costs reference counting, ~40 ns, 4x per step);
 # the others take scalars only, which LLVM inlines by itself.
 @njit(cache=True, inline="always")
-def _sample(desc, h, x, y):
+def _sample(desc, ih, x, y):
+    """-grad V (bilinear, clamped) at (x, y) [m]; ``ih`` = 1 / cell size [1/m] (a product, not
+    a division: divisions are the slow instructions here)."""
     ny, nx = desc.shape[0], desc.shape[1]
-    fx = x / h - 0.5
-    fy = y / h - 0.5
+    fx = x * ih - 0.5
+    fy = y * ih - 0.5
     fx = min(max(fx, 0.0), nx - 1.0)
     fy = min(max(fy, 0.0), ny - 1.0)
     i0 = min(int(fx), max(nx - 2, 0))
@@ -57,7 +59,7 @@ def _sample(desc, h, x, y):
     return gx, gy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _scaled(gx, gy, x, y, scaling, K, a, tgx, tgy, has_goal):
     if scaling == 0.0:
         return K * gx, K * gy
@@ -71,23 +73,34 @@ def _scaled(gx, gy, x, y, scaling, K, a, tgx, tgy, has_goal):
     return s * gx, s * gy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _control(code, p3, p4, p5, p6, vx, vy, ux, uy):
     if code == 0:
         return ux, uy
     if code == 1:
         return ux - p3 * vx, uy - p3 * vy
     if code == 2:
-        n = math.sqrt(ux * ux + uy * uy)
-        if n == 0.0:
+        # eq. 4 without the square root and the divisions of ĝ = u/|u| (4x per step, the
+        # kernel's slowest instructions): with p = (uᵀv)/|u|², (ĝᵀv) ĝ = p u and (nᵀv) n = v − p u;
+        # the unit step Φ acts on the sign of p, which is that of ĝᵀv.  Same law, other rounding.
+        s2 = ux * ux + uy * uy
+        if s2 == 0.0:
             return -p5 * vx, -p5 * vy
-        gx = ux / n
-        gy = uy / n
-        va = gx * vx + gy * vy
-        vn = -gy * vx + gx * vy
+        if s2 < 1e-280:  # 1/|u|² would overflow: normalise first
+            n = math.sqrt(s2)
+            gx = ux / n
+            gy = uy / n
+            va = gx * vx + gy * vy
+            vn = -gy * vx + gx * vy
+            if p6 == 0.0:
+                va = min(va, 0.0)
+            return (ux + p4 * vn * gy - p3 * va * gx, uy - p4 * vn * gx - p3 * va * gy)
+        pr = (ux * vx + uy * vy) / s2
+        ax = vx - pr * ux  # the velocity across the guidance, (nᵀv) n
+        ay = vy - pr * uy
         if p6 == 0.0:
-            va = min(va, 0.0)
-        return (ux + p4 * vn * gy - p3 * va * gx, uy - p4 * vn * gx - p3 * va * gy)
+            pr = min(pr, 0.0)
+        return (ux - p4 * ax - p3 * pr * ux, uy - p4 * ay - p3 * pr * uy)
     # sliding mode
     sx = vx - p3 * ux
     sy = vy - p3 * uy
@@ -97,9 +110,9 @@ def _control(code, p3, p4, p5, p6, vx, vy, ux, uy):
 
 
 @njit(cache=True, inline="always")
-def _deriv(desc, h, code, q, minv, x, y, vx, vy, tgx, tgy, has_goal):
-    # q = (scaling, K, a, p3, p4, p5, p6) as a tuple of floats
-    gx, gy = _sample(desc, h, x, y)
+def _deriv(desc, ih, code, q, minv, x, y, vx, vy, tgx, tgy, has_goal):
+    # q = (scaling, K, a, p3, p4, p5, p6) as a tuple of floats; ih = 1 / cell size [1/m]
+    gx, gy = _sample(desc, ih, x, y)
     ux, uy = _scaled(gx, gy, x, y, q[0], q[1], q[2], tgx, tgy, has_goal)
     fx, fy = _control(code, q[3], q[4], q[5], q[6], vx, vy, ux, uy)
     if code == 0:
@@ -118,45 +131,79 @@ def shape_clearance(x, y, rects, circles, pverts, poffs):
     """Signed distance [m] of (x, y) to the nearest obstacle shape (exact; inf without shapes)."""
     best = np.inf
     for k in range(rects.shape[0]):
-        qx = abs(x - (rects[k, 0] + 0.5 * rects[k, 2])) - 0.5 * rects[k, 2]
-        qy = abs(y - (rects[k, 1] + 0.5 * rects[k, 3])) - 0.5 * rects[k, 3]
-        d = math.sqrt(max(qx, 0.0) ** 2 + max(qy, 0.0) ** 2) + min(max(qx, qy), 0.0)
-        best = min(best, d)
+        best = min(best, _rect_d(x, y, rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3]))
     for k in range(circles.shape[0]):
-        best = min(best, math.sqrt((x - circles[k, 0]) ** 2 + (y - circles[k, 1]) ** 2) - circles[k, 2])
+        best = min(best, _circle_d(x, y, circles[k, 0], circles[k, 1], circles[k, 2]))
     for k in range(poffs.shape[0] - 1):
-        a, b = poffs[k], poffs[k + 1]
-        dmin = np.inf
-        inside = False
-        for i in range(a, b):
-            j = i + 1 if i + 1 < b else a
-            x1, y1 = pverts[i, 0], pverts[i, 1]
-            x2, y2 = pverts[j, 0], pverts[j, 1]
-            ex, ey = x2 - x1, y2 - y1
-            den = ex * ex + ey * ey
-            s = 0.0 if den == 0.0 else min(max(((x - x1) * ex + (y - y1) * ey) / den, 0.0), 1.0)
-            dmin = min(dmin, math.sqrt((x - x1 - s * ex) ** 2 + (y - y1 - s * ey) ** 2))
-            if y1 != y2 and ((y1 > y) != (y2 > y)) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-                inside = not inside
-        if dmin <= 1e-12:
-            inside = True
-        best = min(best, -dmin if inside else dmin)
+        best = min(best, _poly_d(x, y, pverts, poffs[k], poffs[k + 1]))
     return best
 
 
+@njit(cache=True)
+def _rect_d(x, y, rx, ry, rw, rh):
+    qx = abs(x - (rx + 0.5 * rw)) - 0.5 * rw
+    qy = abs(y - (ry + 0.5 * rh)) - 0.5 * rh
+    return math.sqrt(max(qx, 0.0) ** 2 + max(qy, 0.0) ** 2) + min(max(qx, qy), 0.0)
+
+
+@njit(cache=True)
+def _circle_d(x, y, cx, cy, r):
+    return math.sqrt((x - cx) ** 2 + (y - cy) ** 2) - r
+
+
 @njit(cache=True, inline="always")
-def _clear_fast(x, y, bound, lb, hl, rects, circles, pverts, poffs, width, height):
+def _poly_d(x, y, pverts, a, b):
+    dmin = np.inf
+    inside = False
+    for i in range(a, b):
+        j = i + 1 if i + 1 < b else a
+        x1, y1 = pverts[i, 0], pverts[i, 1]
+        x2, y2 = pverts[j, 0], pverts[j, 1]
+        ex, ey = x2 - x1, y2 - y1
+        den = ex * ex + ey * ey
+        s = 0.0 if den == 0.0 else min(max(((x - x1) * ex + (y - y1) * ey) / den, 0.0), 1.0)
+        dmin = min(dmin, math.sqrt((x - x1 - s * ex) ** 2 + (y - y1 - s * ey) ** 2))
+        if y1 != y2 and ((y1 > y) != (y2 > y)) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    if dmin <= 1e-12:
+        inside = True
+    return -dmin if inside else dmin
+
+
+@njit(cache=True, inline="always")
+def _one_shape(k, x, y, rects, circles, pverts, poffs):
+    """Signed distance [m] to shape ``k`` in :func:`pack_geometry` order (rects, circles, polygons)."""
+    nr, nc = rects.shape[0], circles.shape[0]
+    if k < nr:
+        return _rect_d(x, y, rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3])
+    if k < nr + nc:
+        k -= nr
+        return _circle_d(x, y, circles[k, 0], circles[k, 1], circles[k, 2])
+    k -= nr + nc
+    return _poly_d(x, y, pverts, poffs[k], poffs[k + 1])
+
+
+@njit(cache=True, inline="always")
+def _clear_fast(x, y, bound, lb, inv_hl, rects, circles, pverts, poffs, width, height):
     """Exact clearance if it can be below ``bound``, else the wall distance (>= bound or exact).
 
-    ``lb (ny, nx)`` is a lower bound of the shape clearance over each cell (centre value minus
-    the half diagonal, the SDF being 1-Lipschitz), so shapes are evaluated only near them."""
+    ``lb (ny, nx, 3)`` per cell (:func:`clearance_bound`): a lower bound of the shape clearance
+    over the cell, the shape nearest to its centre, a lower bound of the other shapes.  Shapes
+    are evaluated only near them, and then only the nearest one when the others cannot be
+    nearer.  Outside the world (or at a non-finite point) the cell bounds do not apply: exact."""
     cw = min(min(x, width - x), min(y, height - y))
-    ny, nx = lb.shape[0], lb.shape[1]
-    ix = min(max(int(x // hl), 0), nx - 1) if math.isfinite(x) else 0
-    iy = min(max(int(y // hl), 0), ny - 1) if math.isfinite(y) else 0
-    if lb[iy, ix] <= min(bound, cw):
-        return min(cw, shape_clearance(x, y, rects, circles, pverts, poffs)), True
-    return cw, False
+    if cw >= 0.0 and math.isfinite(x) and math.isfinite(y):
+        ny, nx = lb.shape[0], lb.shape[1]
+        ix = min(int(x * inv_hl), nx - 1)
+        iy = min(int(y * inv_hl), ny - 1)
+        if lb[iy, ix, 0] > min(bound, cw):
+            return cw, False
+        k = int(lb[iy, ix, 1])
+        if k >= 0:
+            d1 = _one_shape(k, x, y, rects, circles, pverts, poffs)
+            if d1 <= lb[iy, ix, 2]:
+                return min(cw, d1), True
+    return min(cw, shape_clearance(x, y, rects, circles, pverts, poffs)), True
 
 
 def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
@@ -167,18 +214,23 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
     Per robot i: controller ``codes[i]`` with ``params[i]`` (see module doc), 1/mass ``minv[i]``,
     settling band ``eps[i]`` [m].  Outputs (N,): status, end time [s], last time outside the
     band [s], min clearance [m], path length [m].  ``goal`` (2,) is the goal of the events and
-    metrics, ``tgoal`` (2,) the centre of the unit scaling's taper (the field's equilibrium).  ``rec (N, R, 4)`` receives the state every
-    ``record_every`` steps (R = 0 to skip); after a terminal event the last state is repeated."""
+    metrics, ``tgoal`` (2,) the centre of the unit scaling's taper (the field's equilibrium).
+    ``lb (ny, nx)`` a lower bound of the shape clearance per cell of size ``hl`` [m]
+    (:func:`clearance_bound`).  ``rec (N, R, 4)`` receives the state every ``record_every``
+    steps (R = 0 to skip); after a terminal event the last state is repeated."""
     N = X.shape[0]
     R = rec.shape[1]
     gxl, gyl = tgoal[0], tgoal[1]  # the unit scaling's taper centre
+    ih = 1.0 / h  # sampling multiplies by 1/h: a division per stage was a visible cost
+    inv_hl = 1.0 / hl
     for i in prange(N):
         code = codes[i]
         prm = (params[i, 0], params[i, 1], params[i, 2], params[i, 3], params[i, 4], params[i, 5], params[i, 6])
         mi = minv[i]
+        e2 = eps[i] * eps[i]
         x, y, vx, vy = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
         if code == 0:
-            _, _, _, _, vx, vy = _deriv(desc, h, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
+            _, _, _, _, vx, vy = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
         c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
         mc = c
         cexact = True
@@ -192,12 +244,12 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
             st = COLLIDED
         k = 0
         while k < nsteps and st == RUNNING:
-            a1, b1, c1, d1, _, _ = _deriv(desc, h, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
-            a2, b2, c2, d2, _, _ = _deriv(desc, h, code, prm, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
+            a1, b1, c1, d1, _, _ = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
+            a2, b2, c2, d2, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
                                           vx + 0.5 * dt * c1, vy + 0.5 * dt * d1, gxl, gyl, has_goal)
-            a3, b3, c3, d3, _, _ = _deriv(desc, h, code, prm, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
+            a3, b3, c3, d3, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
                                           vx + 0.5 * dt * c2, vy + 0.5 * dt * d2, gxl, gyl, has_goal)
-            a4, b4, c4, d4, _, _ = _deriv(desc, h, code, prm, mi, x + dt * a3, y + dt * b3,
+            a4, b4, c4, d4, _, _ = _deriv(desc, ih, code, prm, mi, x + dt * a3, y + dt * b3,
                                           vx + dt * c3, vy + dt * d3, gxl, gyl, has_goal)
             nx_ = x + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
             ny_ = y + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
@@ -207,7 +259,7 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
                 nvx = vx + dt / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4)
                 nvy = vy + dt / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4)
             t1 = t + dt
-            cn, exact = _clear_fast(nx_, ny_, mc, lb, hl, rects, circles, pverts, poffs, width, height)
+            cn, exact = _clear_fast(nx_, ny_, mc, lb, inv_hl, rects, circles, pverts, poffs, width, height)
             finite = math.isfinite(nx_) and math.isfinite(ny_) and math.isfinite(nvx) and math.isfinite(nvy)
             if cn < 0.0 or not finite:
                 if not cexact:
@@ -220,14 +272,13 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
                 nvy = vy + s * (nvy - vy)
                 st = COLLIDED
             if code == 0 and st == RUNNING:
-                _, _, _, _, nvx, nvy = _deriv(desc, h, code, prm, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
+                _, _, _, _, nvx, nvy = _deriv(desc, ih, code, prm, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
             pl += math.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
             mc = min(mc, cn)
             x, y, vx, vy, c, cexact, t = nx_, ny_, nvx, nvy, cn, exact, t1
             k += 1
             if has_goal:
-                d = math.sqrt((x - goal[0]) ** 2 + (y - goal[1]) ** 2)
-                if d > eps[i]:
+                if (x - goal[0]) ** 2 + (y - goal[1]) ** 2 > e2:  # outside the band (squared: no sqrt)
                     lo = t
                 elif st == RUNNING and math.sqrt(vx * vx + vy * vy) <= rest_speed:
                     st = REACHED
@@ -282,17 +333,38 @@ def pack_geometry(shapes) -> tuple:
 
 
 def clearance_bound(shapes, grid) -> np.ndarray:
-    """Lower bound (ny, nx) [m] of the shape clearance over each cell: the exact signed distance
-    at the centre minus the half diagonal h/sqrt(2) (signed distances are 1-Lipschitz)."""
+    """Per cell (ny, nx, 3): [0] a lower bound [m] of the shape clearance over the cell, the
+    exact signed distance at the centre minus the half diagonal h/sqrt(2) (signed distances are
+    1-Lipschitz); [1] the index (in :func:`pack_geometry` order, -1 without shapes) of the shape
+    nearest to the centre; [2] the same lower bound over the other shapes.  Bounds carry 1e-9 m
+    of slack for the rounding of the two evaluations (numpy here, the kernel's formulas there)."""
+    from ..field.geometry import Circle, Rect
+
     ny, nx, h = grid.ny, grid.nx, grid.resolution
-    if not shapes:
-        return np.full((ny, nx), np.inf)
+    out = np.empty((ny, nx, 3))
+    out[..., 0], out[..., 1], out[..., 2] = np.inf, -1.0, np.inf
+    ordered = ([s for s in shapes if isinstance(s, Rect)] + [s for s in shapes if isinstance(s, Circle)]
+               + [s for s in shapes if not isinstance(s, (Rect, Circle))])
+    if not ordered:
+        return out
     xs = (np.arange(nx) + 0.5) * h
     ys = (np.arange(ny) + 0.5) * h
     X, Y = np.meshgrid(xs, ys)
     pts = np.column_stack([X.ravel(), Y.ravel()])
-    d = np.min([s.signed_distance(pts) for s in shapes], axis=0)
-    return np.ascontiguousarray((d - h / math.sqrt(2.0)).reshape(ny, nx))
+    best = np.full(len(pts), np.inf)
+    second = np.full(len(pts), np.inf)
+    arg = np.full(len(pts), -1.0)
+    for k, shp in enumerate(ordered):  # running nearest and second nearest: O(cells) memory
+        d = np.asarray(shp.signed_distance(pts), dtype=float)
+        nearer = d < best
+        second = np.where(nearer, best, np.minimum(second, d))
+        arg = np.where(nearer, float(k), arg)
+        best = np.where(nearer, d, best)
+    slack = h / math.sqrt(2.0) + 1e-9
+    out[..., 0] = (best - slack).reshape(ny, nx)
+    out[..., 1] = arg.reshape(ny, nx)
+    out[..., 2] = (second - slack).reshape(ny, nx)
+    return out
 
 
 def pack_params(controller) -> np.ndarray:

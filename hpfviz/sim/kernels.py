@@ -215,85 +215,98 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
     settling band ``eps[i]`` [m].  Outputs (N,): status, end time [s], last time outside the
     band [s], min clearance [m], path length [m].  ``goal`` (2,) is the goal of the events and
     metrics, ``tgoal`` (2,) the centre of the unit scaling's taper (the field's equilibrium).
-    ``lb (ny, nx)`` a lower bound of the shape clearance per cell of size ``hl`` [m]
+    ``lb (ny, nx, 3)`` per-cell clearance bounds, cells of size ``hl`` [m]
     (:func:`clearance_bound`).  ``rec (N, R, 4)`` receives the state every ``record_every``
     steps (R = 0 to skip); after a terminal event the last state is repeated."""
-    N = X.shape[0]
+    for i in prange(X.shape[0]):
+        _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
+               rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
+               status, t_end, last_out, min_clear, path_len)
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
+           rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
+           status, t_end, last_out, min_clear, path_len):
+    """Robot ``i`` of :func:`rk4_points`: one compiled body for the serial and the parallel
+    kernel (the same instructions, so parallel == serial bit for bit).  ``fastmath`` allows only
+    FMA contraction (one rounding for a*b + c: ~25 % fewer ns per robot-step, round-off level
+    changes); comparisons and NaN/inf checks stay IEEE.  ``error_model="numpy"``: no
+    division-by-zero branches (every division here is guarded or tolerates inf)."""
     R = rec.shape[1]
     gxl, gyl = tgoal[0], tgoal[1]  # the unit scaling's taper centre
     ih = 1.0 / h  # sampling multiplies by 1/h: a division per stage was a visible cost
     inv_hl = 1.0 / hl
-    for i in prange(N):
-        code = codes[i]
-        prm = (params[i, 0], params[i, 1], params[i, 2], params[i, 3], params[i, 4], params[i, 5], params[i, 6])
-        mi = minv[i]
-        e2 = eps[i] * eps[i]
-        x, y, vx, vy = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
+    code = codes[i]
+    prm = (params[i, 0], params[i, 1], params[i, 2], params[i, 3], params[i, 4], params[i, 5], params[i, 6])
+    mi = minv[i]
+    e2 = eps[i] * eps[i]
+    x, y, vx, vy = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
+    if code == 0:
+        _, _, _, _, vx, vy = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
+    c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
+    mc = c
+    cexact = True
+    st = RUNNING
+    t = 0.0
+    lo = 0.0
+    pl = 0.0
+    if R > 0:
+        rec[i, 0, 0], rec[i, 0, 1], rec[i, 0, 2], rec[i, 0, 3] = x, y, vx, vy
+    if c < 0.0:
+        st = COLLIDED
+    k = 0
+    while k < nsteps and st == RUNNING:
+        a1, b1, c1, d1, _, _ = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
+        a2, b2, c2, d2, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
+                                      vx + 0.5 * dt * c1, vy + 0.5 * dt * d1, gxl, gyl, has_goal)
+        a3, b3, c3, d3, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
+                                      vx + 0.5 * dt * c2, vy + 0.5 * dt * d2, gxl, gyl, has_goal)
+        a4, b4, c4, d4, _, _ = _deriv(desc, ih, code, prm, mi, x + dt * a3, y + dt * b3,
+                                      vx + dt * c3, vy + dt * d3, gxl, gyl, has_goal)
+        nx_ = x + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        ny_ = y + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
         if code == 0:
-            _, _, _, _, vx, vy = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
-        c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
-        mc = c
-        cexact = True
-        st = RUNNING
-        t = 0.0
-        lo = 0.0
-        pl = 0.0
-        if R > 0:
-            rec[i, 0, 0], rec[i, 0, 1], rec[i, 0, 2], rec[i, 0, 3] = x, y, vx, vy
-        if c < 0.0:
+            nvx, nvy = vx, vy
+        else:
+            nvx = vx + dt / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4)
+            nvy = vy + dt / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4)
+        t1 = t + dt
+        cn, exact = _clear_fast(nx_, ny_, mc, lb, inv_hl, rects, circles, pverts, poffs, width, height)
+        finite = math.isfinite(nx_) and math.isfinite(ny_) and math.isfinite(nvx) and math.isfinite(nvy)
+        if cn < 0.0 or not finite:
+            if not cexact:
+                c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
+            s = c / (c - cn) if (finite and c > cn) else 1.0
+            t1 = t + s * dt
+            nx_ = x + s * (nx_ - x)
+            ny_ = y + s * (ny_ - y)
+            nvx = vx + s * (nvx - vx)
+            nvy = vy + s * (nvy - vy)
             st = COLLIDED
-        k = 0
-        while k < nsteps and st == RUNNING:
-            a1, b1, c1, d1, _, _ = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
-            a2, b2, c2, d2, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
-                                          vx + 0.5 * dt * c1, vy + 0.5 * dt * d1, gxl, gyl, has_goal)
-            a3, b3, c3, d3, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
-                                          vx + 0.5 * dt * c2, vy + 0.5 * dt * d2, gxl, gyl, has_goal)
-            a4, b4, c4, d4, _, _ = _deriv(desc, ih, code, prm, mi, x + dt * a3, y + dt * b3,
-                                          vx + dt * c3, vy + dt * d3, gxl, gyl, has_goal)
-            nx_ = x + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-            ny_ = y + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
-            if code == 0:
-                nvx, nvy = vx, vy
-            else:
-                nvx = vx + dt / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4)
-                nvy = vy + dt / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4)
-            t1 = t + dt
-            cn, exact = _clear_fast(nx_, ny_, mc, lb, inv_hl, rects, circles, pverts, poffs, width, height)
-            finite = math.isfinite(nx_) and math.isfinite(ny_) and math.isfinite(nvx) and math.isfinite(nvy)
-            if cn < 0.0 or not finite:
-                if not cexact:
-                    c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
-                s = c / (c - cn) if (finite and c > cn) else 1.0
-                t1 = t + s * dt
-                nx_ = x + s * (nx_ - x)
-                ny_ = y + s * (ny_ - y)
-                nvx = vx + s * (nvx - vx)
-                nvy = vy + s * (nvy - vy)
-                st = COLLIDED
-            if code == 0 and st == RUNNING:
-                _, _, _, _, nvx, nvy = _deriv(desc, ih, code, prm, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
-            pl += math.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
-            mc = min(mc, cn)
-            x, y, vx, vy, c, cexact, t = nx_, ny_, nvx, nvy, cn, exact, t1
-            k += 1
-            if has_goal:
-                if (x - goal[0]) ** 2 + (y - goal[1]) ** 2 > e2:  # outside the band (squared: no sqrt)
-                    lo = t
-                elif st == RUNNING and math.sqrt(vx * vx + vy * vy) <= rest_speed:
-                    st = REACHED
-            if R > 0 and (k % record_every == 0 or st != RUNNING):
-                r = min(k // record_every + (1 if k % record_every else 0), R - 1)
-                rec[i, r, 0], rec[i, r, 1], rec[i, r, 2], rec[i, r, 3] = x, y, vx, vy
-                if st != RUNNING:
-                    for q in range(r + 1, R):
-                        rec[i, q, 0], rec[i, q, 1], rec[i, q, 2], rec[i, q, 3] = x, y, vx, vy
-        X[i, 0], X[i, 1], X[i, 2], X[i, 3] = x, y, vx, vy
-        status[i] = st
-        t_end[i] = t
-        last_out[i] = lo
-        min_clear[i] = mc
-        path_len[i] = pl
+        if code == 0 and st == RUNNING:
+            _, _, _, _, nvx, nvy = _deriv(desc, ih, code, prm, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
+        pl += math.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
+        mc = min(mc, cn)
+        x, y, vx, vy, c, cexact, t = nx_, ny_, nvx, nvy, cn, exact, t1
+        k += 1
+        if has_goal:
+            if (x - goal[0]) ** 2 + (y - goal[1]) ** 2 > e2:  # outside the band (squared: no sqrt)
+                lo = t
+            elif st == RUNNING and math.sqrt(vx * vx + vy * vy) <= rest_speed:
+                st = REACHED
+        if R > 0 and (k % record_every == 0 or st != RUNNING):
+            r = min(k // record_every + (1 if k % record_every else 0), R - 1)
+            rec[i, r, 0], rec[i, r, 1], rec[i, r, 2], rec[i, r, 3] = x, y, vx, vy
+            if st != RUNNING:
+                for q in range(r + 1, R):
+                    rec[i, q, 0], rec[i, q, 1], rec[i, q, 2], rec[i, q, 3] = x, y, vx, vy
+    X[i, 0], X[i, 1], X[i, 2], X[i, 3] = x, y, vx, vy
+    status[i] = st
+    t_end[i] = t
+    last_out[i] = lo
+    min_clear[i] = mc
+    path_len[i] = pl
 
 
 def _copy(fn, name):
@@ -307,13 +320,8 @@ PARALLEL_MIN_ROBOTS = 256
 """Batches this large use the thread-parallel kernel; smaller ones (and single runs) the serial
 one, which compiles about 3x faster (numba caches both on first use)."""
 
-FASTMATH = {"contract"}
-"""The kernels let LLVM fuse a*b + c into one FMA (one rounding instead of two): ~25 % fewer ns per
-robot-step, results change at round-off only.  No other fast-math flag: comparisons, NaN/inf
-checks and the order of sums stay IEEE (the events depend on them)."""
-
-rk4_points_parallel = njit(cache=True, parallel=True, fastmath=FASTMATH)(_copy(rk4_points, "rk4_points_parallel"))
-rk4_points = njit(cache=True, fastmath=FASTMATH)(rk4_points)
+rk4_points_parallel = njit(cache=True, parallel=True)(_copy(rk4_points, "rk4_points_parallel"))
+rk4_points = njit(cache=True)(rk4_points)
 
 
 def run_points(*args):

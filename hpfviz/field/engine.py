@@ -18,7 +18,10 @@ from .guidance import (
     TraceBatch,
     add_ghosts,
     cell_descent,
+    clip_border,
+    goal_guidance,
     sample_reflected,
+    start_descent,
     trace_batch,
     unitize,
 )
@@ -53,6 +56,7 @@ class Field:
     goal_cells: np.ndarray
     terminal_radius: float
     regions: tuple = ()
+    goal_point: bool = False
     problem: Problem | None = dc_field(default=None, repr=False)
     _cache: dict = dc_field(default_factory=dict, repr=False)
 
@@ -62,10 +66,33 @@ class Field:
 
         ``t`` is accepted and ignored (a time-varying analytic field shares this signature).
         ``unit=True`` returns unit vectors (0 where |grad V| = 0).  Points in obstacles or
-        outside the world get the ghost / clamped nearest values, never NaN."""
+        outside the world get the ghost / clamped nearest values, never NaN.  With
+        ``goal_point`` (``solve(..., goal_point=True)``) the samples near the goal point at the
+        goal *point* and vanish exactly there (:func:`~hpfviz.field.guidance.goal_guidance`);
+        the per-cell ``descent`` array (the compiled sim) keeps 0 on the goal cells, i.e. its
+        equilibrium is the goal cell (off by default so the sim's numpy and compiled engines,
+        which read ``guidance()`` and ``descent`` respectively, agree)."""
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        g = np.nan_to_num(sample_reflected(self.descent, self.free, self.grid.resolution, p))
+        h = self.grid.resolution
+        g = np.nan_to_num(sample_reflected(self.descent, self.free, h, p))
+        if self.goal_point:
+            g = goal_guidance(g, p, self.goal, self.goal_cells, h, self._goal_scale())
         return unitize(g) if unit else g
+
+    def _goal_scale(self) -> float:
+        """Mean |descent| [1/m] of the domain cells next to the goal cells (cached)."""
+        s = self._cache.get("goal_scale")
+        if s is None:
+            gc = self.goal_cells
+            nb = np.zeros_like(gc)
+            nb[1:, :] |= gc[:-1, :]
+            nb[:-1, :] |= gc[1:, :]
+            nb[:, 1:] |= gc[:, :-1]
+            nb[:, :-1] |= gc[:, 1:]
+            nb &= self.free & ~gc
+            s = float(np.linalg.norm(self.descent[nb], axis=1).mean()) if nb.any() else 0.0
+            self._cache["goal_scale"] = s
+        return s
 
     def value(self, points) -> np.ndarray:
         """Potential V (N,) at world points: the value of the containing cell (NaN off ``free``)."""
@@ -176,6 +203,8 @@ def solve(
     warm: Field | None = None,
     progress=None,
     flatness: str = "relative",
+    start_outflow: bool = False,
+    goal_point: bool = False,
 ) -> Field:
     """Solve the HPF of a layout.
 
@@ -186,7 +215,15 @@ def solve(
     h/2: the containing cell); ``regions`` NAHPF directional regions (objects with x, y, w, h,
     direction_deg, strength); ``warm`` a previous Field (initial guess / factor reuse);
     ``progress(iteration, residual)`` optional callback; ``flatness`` 'relative' (nested
-    relative re-solves, :mod:`hpfviz.field.flatness`) or 'none'.
+    relative re-solves, :mod:`hpfviz.field.flatness`) or 'none'; ``start_outflow`` (off by
+    default, see the note below) removes the start singularity: the start set covers the start
+    point's bilinear stencil and its cells carry the outflow direction
+    (:func:`~hpfviz.field.problem.terminal_sets`, :func:`~hpfviz.field.guidance.start_descent`),
+    so a robot at rest at the start moves toward the goal from its first step.  (Off by
+    default because the apf-trap preset's "kinematic goes around" result relies on the
+    singular start: with the true outflow its start streamline runs into the U's stagnation
+    point, NOTES §1.  Not applied with NAHPF regions.)  ``goal_point`` makes
+    :meth:`Field.guidance` lead to the goal point rather than its cell (see there).
     """
     from ..errors import UserError
 
@@ -203,7 +240,8 @@ def solve(
             regions=regions, warm=warm, progress=progress,
         )
     else:
-        prob, s_cells, g_cells = build_problem(blocked, grid, start, goal, bc=bc, terminal_radius=r)
+        prob, s_cells, g_cells = build_problem(blocked, grid, start, goal, bc=bc, terminal_radius=r,
+                                               start_stencil=start_outflow)
         V, info = solve_problem(prob, method="direct_reuse" if method == "direct" else method, tol=tol, warm=warm,
                                 progress=progress)
     if flatness not in ("relative", "none"):
@@ -218,6 +256,8 @@ def solve(
         g, levels = relative_descent(prob, V, g_raw, method="direct")
     g = g.copy()
     g[g_cells] = 0.0
+    if start_outflow and not regions:
+        g = start_descent(g, s_cells, prob.domain, h, start)  # the outflow direction at the start point
     mag = np.linalg.norm(g[prob.domain & ~g_cells], axis=1) if (prob.domain & ~g_cells).any() else np.zeros(1)
     stats = FieldStats(
         min_grad=mn, median_grad=med, flat_cells=flat,
@@ -225,13 +265,14 @@ def solve(
         remedy=flatness if levels > 0 else "none", remedy_levels=levels,
         flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
     )
-    g = np.where(prob.domain[..., None], g, 0.0)
+    g = clip_border(np.where(prob.domain[..., None], g, 0.0), prob.domain)  # no flow across the world's edge
     descent = add_ghosts(g, prob.domain)  # ghosts for plain-bilinear consumers (hpfviz.sim)
     info.solve_s = time.perf_counter() - t0
     return Field(
         grid=grid, bc=bc, start=tuple(map(float, start)), goal=tuple(map(float, goal)), blocked=blocked,
         free=prob.domain.copy(), potential=V, descent=descent, info=info, stats=stats,
-        start_cells=s_cells, goal_cells=g_cells, terminal_radius=r, regions=regions, problem=prob,
+        start_cells=s_cells, goal_cells=g_cells, terminal_radius=r, regions=regions, goal_point=bool(goal_point),
+        problem=prob,
         _cache={"terminal_solver": ts} if (ts := getattr(info, "_terminal_solver", None)) is not None else {},
     )
 
@@ -301,7 +342,7 @@ def solve_field(scenario, **options) -> Field:
     ``grid()``, ``start``, ``goal``, ``field.bc``, ``field.regions``, ``terminal_radius()``).
 
     Options override the scenario's ``bc``, ``terminal_radius``, ``regions`` and pass on to
-    :func:`solve` (``method``, ``tol``, ``warm``, ``progress``, ``flatness``)."""
+    :func:`solve` (``method``, ``tol``, ``warm``, ``progress``, ``flatness``, ``start_outflow``, ``goal_point``)."""
     scenario.check_layout()
     spec = getattr(scenario, "field", None)
     options.setdefault("bc", getattr(spec, "bc", "neumann"))

@@ -75,6 +75,113 @@ def cell_descent(
     return g
 
 
+def start_descent(g: np.ndarray, start_cells: np.ndarray, domain: np.ndarray, h: float, start) -> np.ndarray:
+    """Give the start cells ``(ny, nx)`` of ``g (ny, nx, 2)`` one descent vector per 4-connected
+    start component (returns a copy) [1/m].
+
+    The start disk is the V = 1 source (eq. 1): every neighbour points away from it and the
+    central difference on a start cell mostly cancels (0 inside a multi-cell disk), so the
+    bilinear sample at a start point off the cell centre could point *away* from the goal.
+    The wanted vector ``d`` is the mean of the component's central-difference vectors: the
+    flux-weighted mean of its outgoing face fluxes (internal faces carry none), i.e. the
+    outflow direction.  The component's cells get the one vector ``u`` for which the plain
+    bilinear sample (as :func:`bilinear` and the compiled sim) *at the start point* ``start``
+    (x, y) [m] equals ``d``:  ``u = (d - sum_k w_k g_k) / W``, ``W`` the start cells' weight in
+    the stencil, ``w_k g_k`` the other corners.  For a start at a cell centre this leaves the
+    field exactly as solved; components not holding the start point get ``d``."""
+    from scipy import ndimage
+
+    out = g.copy()
+    s = start_cells & domain
+    if not s.any():
+        return out
+    ny, nx = s.shape
+    labels, n = ndimage.label(s)
+    fx = min(max(float(start[0]) / h - 0.5, 0.0), nx - 1.0)
+    fy = min(max(float(start[1]) / h - 0.5, 0.0), ny - 1.0)
+    i0, j0 = min(int(np.floor(fx)), max(nx - 2, 0)), min(int(np.floor(fy)), max(ny - 2, 0))
+    tx, ty = fx - i0, fy - j0
+    corners = [(j0, i0, (1 - tx) * (1 - ty)), (j0, min(i0 + 1, nx - 1), tx * (1 - ty)),
+               (min(j0 + 1, ny - 1), i0, (1 - tx) * ty), (min(j0 + 1, ny - 1), min(i0 + 1, nx - 1), tx * ty)]
+    for k in range(1, n + 1):
+        m = labels == k
+        d = g[m].mean(axis=0)
+        W, acc = 0.0, np.zeros(2)
+        for jj, ii, w in corners:
+            if labels[jj, ii] == k:
+                W += w
+            else:
+                acc += w * g[jj, ii]
+        out[m] = (d - acc) / W if W > 0.05 else d
+    return out
+
+
+def clip_border(g: np.ndarray, domain: np.ndarray) -> np.ndarray:
+    """Wall reflection at the world's outer border, for clamped samplers (returns a copy).
+
+    Samplers that clamp to the outermost cell centres (the compiled sim, hpfviz.sim.kernels)
+    see the border cell's vector unchanged out to the world's edge, so an outward normal
+    component there carries the flow across the border.  The outer border is a wall (zero
+    normal flux, eq. 1): on the domain cells of the first/last column the outward x component
+    is set to 0, on the first/last row the outward y component.  The flow then cannot cross
+    the line of the border cells' centres, and :func:`sample_reflected` (which reflects at the
+    border face) agrees."""
+    out = g.copy()
+    d = domain
+    out[:, 0, 0] = np.where(d[:, 0], np.maximum(out[:, 0, 0], 0.0), out[:, 0, 0])
+    out[:, -1, 0] = np.where(d[:, -1], np.minimum(out[:, -1, 0], 0.0), out[:, -1, 0])
+    out[0, :, 1] = np.where(d[0, :], np.maximum(out[0, :, 1], 0.0), out[0, :, 1])
+    out[-1, :, 1] = np.where(d[-1, :], np.minimum(out[-1, :, 1], 0.0), out[-1, :, 1])
+    return out
+
+
+def goal_weight(goal_cells: np.ndarray, h: float, points: np.ndarray) -> np.ndarray:
+    """Bilinear weight ``(N,)`` of the goal-cell corners in the stencil of each point (the
+    same stencil and clamping as :func:`sample_reflected`; 0 far from the goal)."""
+    ny, nx = goal_cells.shape
+    gp = np.zeros((ny + 2, nx + 2))
+    gp[1:-1, 1:-1] = goal_cells
+    p = np.nan_to_num(np.atleast_2d(np.asarray(points, dtype=float)))
+    fx = np.clip(p[:, 0], 0.0, nx * h) / h + 0.5
+    fy = np.clip(p[:, 1], 0.0, ny * h) / h + 0.5
+    i0 = np.clip(np.floor(fx).astype(np.int64), 0, nx)
+    j0 = np.clip(np.floor(fy).astype(np.int64), 0, ny)
+    tx, ty = fx - i0, fy - j0
+    return (gp[j0, i0] * (1 - tx) * (1 - ty) + gp[j0, i0 + 1] * tx * (1 - ty)
+            + gp[j0 + 1, i0] * (1 - tx) * ty + gp[j0 + 1, i0 + 1] * tx * ty)
+
+
+def goal_guidance(g: np.ndarray, points: np.ndarray, goal, goal_cells: np.ndarray, h: float,
+                  scale: float) -> np.ndarray:
+    """Guidance ``(N, 2)`` [1/m] near the goal *point*, from the plain samples ``g (N, 2)``
+    (which see 0 on the goal cells) at ``points (N, 2)`` [m].
+
+    The goal cells are V = 0 sinks whose descent is 0 (NOTES §1), so a goal point off the cell
+    centre would be missed by up to half a cell.  Here every goal-cell corner of a bilinear
+    stencil takes the per-query vector ``R(p) = scale (goal - p) / h`` (pointing at the goal
+    point, ``scale`` [1/m] the typical |descent| next to the goal cells) instead of 0; inside
+    the cell containing the goal point the result is blended into ``R`` with the tent weight
+    ``w`` (1 at the goal point, 0 on the cell's edges):  ``G = (1 - w) G1 + w R``.  So the
+    guidance is continuous everywhere, points at the goal point inside its cell and vanishes
+    exactly there (the equilibrium is the goal point, not the cell centre)."""
+    p = np.nan_to_num(np.atleast_2d(np.asarray(points, dtype=float)))  # NaN samples the lower-left corner
+    ny, nx = goal_cells.shape
+    p = np.column_stack([np.clip(p[:, 0], 0.0, nx * h), np.clip(p[:, 1], 0.0, ny * h)])
+    gx, gy = float(goal[0]), float(goal[1])
+    R = scale * (np.array([gx, gy]) - p) / h
+    G = g + goal_weight(goal_cells, h, p)[:, None] * R
+    ix, iy = min(max(int(gx // h), 0), nx - 1), min(max(int(gy // h), 0), ny - 1)
+    x0, y0 = ix * h, iy * h
+
+    def tent(q, lo, c):
+        a, b = max(c - lo, 1e-12 * h), max(lo + h - c, 1e-12 * h)
+        return np.clip(np.where(q < c, (q - lo) / a, (lo + h - q) / b), 0.0, 1.0)
+
+    inside = (np.floor(p[:, 0] / h) == ix) & (np.floor(p[:, 1] / h) == iy)
+    w = np.where(inside, tent(p[:, 0], x0, gx) * tent(p[:, 1], y0, gy), 0.0)[:, None]
+    return (1.0 - w) * G + w * R
+
+
 def sample_reflected(g: np.ndarray, free: np.ndarray, h: float, points: np.ndarray) -> np.ndarray:
     """Bilinear samples of the per-cell vectors ``g (ny, nx, 2)`` at world ``points (N, 2)``
     [m], with walls handled per query (NOTES §1, ghost gradient with reflected normal):

@@ -164,12 +164,38 @@ class Problem:
         return out
 
 
+def stencil_cells(grid: Grid, point) -> np.ndarray:
+    """Bool mask ``(ny, nx)`` of the cells with a positive weight in the bilinear stencil of
+    ``point`` (x, y) [m] between cell centres (1 cell at a centre, 2 on a centre line, else 4)."""
+    ny, nx = grid.shape
+    h = grid.resolution
+    m = np.zeros((ny, nx), dtype=bool)
+    fx = min(max(float(point[0]) / h - 0.5, 0.0), nx - 1.0)
+    fy = min(max(float(point[1]) / h - 0.5, 0.0), ny - 1.0)
+    i0, j0 = int(np.floor(fx)), int(np.floor(fy))
+    tx, ty = fx - i0, fy - j0
+    for dj, wy in ((0, 1 - ty), (1, ty)):
+        for di, wx in ((0, 1 - tx), (1, tx)):
+            if wx * wy > 1e-9 and j0 + dj < ny and i0 + di < nx:
+                m[j0 + dj, i0 + di] = True
+    return m
+
+
 def terminal_sets(
-    grid: Grid, blocked: np.ndarray, start, goal, terminal_radius: float | None
+    grid: Grid, blocked: np.ndarray, start, goal, terminal_radius: float | None, start_stencil: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Start and goal disks ``(ny, nx)`` bool (free cells only), radius default ``0.5 h``."""
+    """Start and goal disks ``(ny, nx)`` bool (free cells only), radius default ``0.5 h``.
+
+    With ``start_stencil`` the start set also holds every cell of the start point's bilinear stencil
+    (:func:`stencil_cells`): so the start point is surrounded by the V = 1 source and samples
+    the outflow direction the start cells carry (:func:`hpfviz.field.guidance.start_descent`),
+    not the neighbours' vectors pointing away from the source (a start at a cell centre keeps
+    its single cell)."""
     r = 0.5 * grid.resolution if terminal_radius is None else float(terminal_radius)
-    s = disk_cells(grid, tuple(start), r) & ~blocked
+    s = disk_cells(grid, tuple(start), r)
+    if start_stencil:
+        s |= stencil_cells(grid, start)
+    s &= ~blocked
     g = disk_cells(grid, tuple(goal), r) & ~blocked
     s &= ~g  # a cell in both disks belongs to the goal
     if not s.any() and (disk_cells(grid, tuple(start), r) & g).any():
@@ -188,12 +214,14 @@ def build_problem(
     bc: str = "neumann",
     terminal_radius: float | None = None,
     conductance: tuple[np.ndarray, np.ndarray] | None = None,
+    start_stencil: bool = False,
 ) -> tuple[Problem, np.ndarray, np.ndarray]:
     """The HPF problem of a layout: ``(Problem, start_cells, goal_cells)``.
 
     Neumann (eq. 1): V = 1 on the start disk, V = 0 on the goal disk, walls insulating.
     Dirichlet: V = 0 on the goal disk, blocked cells and the outside at V = 1 (the start is
     not held).  ``conductance`` optionally overrides the unit face conductances (NAHPF).
+    ``start_stencil`` adds the start point's bilinear stencil to the start set (:func:`terminal_sets`).
     """
     from ..errors import UserError
 
@@ -202,7 +230,7 @@ def build_problem(
     blocked = np.asarray(blocked, dtype=bool)
     if blocked.shape != grid.shape:
         raise UserError(f"blocked mask shape {blocked.shape} does not match the grid {grid.shape}")
-    s, g = terminal_sets(grid, blocked, start, goal, terminal_radius)
+    s, g = terminal_sets(grid, blocked, start, goal, terminal_radius, start_stencil)
     if not g.any():
         raise UserError(f"goal {list(goal)} falls in a blocked grid cell")
     domain = reachable(~blocked, g)

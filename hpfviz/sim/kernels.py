@@ -18,6 +18,16 @@ code  controller       control (force [N], or velocity [m/s])    params p[3:7]
 ``p[0:3]`` = (scaling: 0 raw / 1 unit, K, a).  States are (x, y, vx, vy) for every code; for
 the kinematic point (vx, vy) holds the commanded velocity at the current position.
 Status codes: 0 running / timeout, 1 reached, 2 collided.
+
+Where the nanoseconds went (profiled with perf on the 512² benchmark, tests/bench/bench_sim.py)
+and what was done, each change at round-off level only: the square root and two divisions of
+ĝ = u/|u| in eq. 4 at every RK4 stage (NADF is now written with p = uᵀv/|u|², one division);
+x / h in the sampling (now x · (1/h)); the exact clearance of every shape at every step near
+obstacles (now the per-cell nearest shape only, when the others provably cannot be nearer;
+:func:`clearance_bound`); a square root for the settling band (squared distances); separate
+multiply and add roundings (FMA contraction, ``fastmath={"contract"}`` only).  Interleaving
+several robots per thread (to overlap latencies) was tried and gave nothing: the loop is
+throughput-bound, not latency-bound.
 """
 
 from __future__ import annotations

@@ -240,19 +240,29 @@ class GMG:
         self.coarse_lu = spd_lu(A) if A.shape[0] else None
         self.alpha = alpha
         self.nu = nu
+        self._buffers: dict = {}
+
+    def _buffer(self, key, shape) -> np.ndarray:
+        """A zeroed work array of ``shape``, allocated once per key (no fresh pages per cycle)."""
+        buf = self._buffers.get(key)
+        if buf is None:
+            buf = self._buffers[key] = np.zeros(shape)
+        else:
+            buf.fill(0.0)
+        return buf
 
     def vcycle(self, b: np.ndarray, k: int = 0) -> np.ndarray:
         """One symmetric V-cycle for the right-hand side ``b (ny, nx)`` -> padded correction."""
         lv = self.levels[k]
         ny, nx = lv.shape
-        vp = np.zeros((ny + 2, nx + 2))
+        vp = self._buffer(("vp", k), (ny + 2, nx + 2))  # reused: each result is consumed before the next cycle
         if k == len(self.levels) - 1:
             if self.coarse_lu is not None:
                 vp[1:-1, 1:-1][lv.m] = self.coarse_lu.solve(b[lv.m])
             return vp
         for _ in range(self.nu):
             _rb_sweep(vp, b, lv.cx32, lv.cy32, lv.invd32, 0)
-        rc = np.zeros(self.levels[k + 1].shape)
+        rc = self._buffer(("rc", k), self.levels[k + 1].shape)
         _residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc)
         ep = self.vcycle(rc, k + 1)
         _prolong_add(vp, ep, lv.m, self.alpha)

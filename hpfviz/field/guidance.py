@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 def face_differences(
@@ -229,40 +230,37 @@ def add_ghosts(g: np.ndarray, domain: np.ndarray) -> np.ndarray:
     the free 4-neighbours' vectors with the component normal to the shared face reflected
     (diagonal-only cells reflect both).  Plain bilinear sampling of the result then has zero
     normal component on every wall face of walls at least two cells thick; for one-cell walls
-    the two sides share the ghost, which :func:`sample_reflected` avoids."""
-    ny, nx = domain.shape
-    out = g.copy()
-    acc = np.zeros_like(g)
-    cnt = np.zeros(domain.shape)
-
-    def shifted(a, dy, dx, fill):
-        r = np.full_like(a, fill)
-        ys = slice(max(dy, 0), ny + min(dy, 0))
-        yd = slice(max(-dy, 0), ny + min(-dy, 0))
-        xs = slice(max(dx, 0), nx + min(dx, 0))
-        xd = slice(max(-dx, 0), nx + min(-dx, 0))
-        r[yd, xd] = a[ys, xs]
-        return r  # r[iy, ix] = a[iy + dy, ix + dx]
-
-    for ddy, ddx, flip in ((0, 1, (-1, 1)), (0, -1, (-1, 1)), (1, 0, (1, -1)), (-1, 0, (1, -1))):
-        nb_in = shifted(domain, ddy, ddx, False)
-        nb_g = shifted(g, ddy, ddx, 0.0)
-        acc += np.where(nb_in[..., None], nb_g * np.array(flip), 0.0)
-        cnt += nb_in
-    need = ~domain & (cnt == 0)
-    if need.any():
-        acc_d = np.zeros_like(g)
-        cnt_d = np.zeros(domain.shape)
-        for ddy, ddx in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-            nb_in = shifted(domain, ddy, ddx, False)
-            nb_g = shifted(g, ddy, ddx, 0.0)
-            acc_d += np.where(nb_in[..., None], -nb_g, 0.0)
-            cnt_d += nb_in
-        acc = np.where(need[..., None], acc_d, acc)
-        cnt = np.where(need, cnt_d, cnt)
-    ghost = ~domain & (cnt > 0)
-    out[ghost] = acc[ghost] / cnt[ghost][:, None]
+    the two sides share the ghost, which :func:`sample_reflected` avoids.  One compiled pass."""
+    out = np.ascontiguousarray(g, dtype=float).copy()
+    _add_ghosts_kernel(np.ascontiguousarray(g, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_), out)
     return out
+
+
+@njit(cache=True)
+def _add_ghosts_kernel(g, domain, out):
+    ny, nx = domain.shape
+    for iy in range(ny):
+        for ix in range(nx):
+            if domain[iy, ix]:
+                continue
+            ax = 0.0; ay = 0.0; c = 0
+            if ix + 1 < nx and domain[iy, ix + 1]:
+                ax -= g[iy, ix + 1, 0]; ay += g[iy, ix + 1, 1]; c += 1
+            if ix - 1 >= 0 and domain[iy, ix - 1]:
+                ax -= g[iy, ix - 1, 0]; ay += g[iy, ix - 1, 1]; c += 1
+            if iy + 1 < ny and domain[iy + 1, ix]:
+                ax += g[iy + 1, ix, 0]; ay -= g[iy + 1, ix, 1]; c += 1
+            if iy - 1 >= 0 and domain[iy - 1, ix]:
+                ax += g[iy - 1, ix, 0]; ay -= g[iy - 1, ix, 1]; c += 1
+            if c == 0:
+                for dy in (-1, 1):
+                    for dx in (-1, 1):
+                        jy, jx = iy + dy, ix + dx
+                        if 0 <= jy < ny and 0 <= jx < nx and domain[jy, jx]:
+                            ax -= g[jy, jx, 0]; ay -= g[jy, jx, 1]; c += 1
+            if c > 0:
+                out[iy, ix, 0] = ax / c
+                out[iy, ix, 1] = ay / c
 
 
 def bilinear(arr: np.ndarray, h: float, points: np.ndarray) -> np.ndarray:
@@ -306,8 +304,6 @@ class TraceBatch:
     entered_obstacle: np.ndarray
     length: np.ndarray
 
-
-from numba import njit
 
 
 @njit(cache=True)

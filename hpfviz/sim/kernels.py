@@ -36,7 +36,7 @@ import math
 import types
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 CODES = {"kinematic": 0, "linear-damping": 1, "nadf": 2, "sliding-mode": 3}
 RUNNING, REACHED, COLLIDED = 0, 1, 2
@@ -228,10 +228,16 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
     ``lb (ny, nx, 3)`` per-cell clearance bounds, cells of size ``hl`` [m]
     (:func:`clearance_bound`).  ``rec (N, R, 4)`` receives the state every ``record_every``
     steps (R = 0 to skip); after a terminal event the last state is repeated."""
-    for i in prange(X.shape[0]):
-        _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
-               rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
-               status, t_end, last_out, min_clear, path_len)
+    # Robots are dealt round-robin to the threads (robot i to thread i mod T): runs end at very
+    # different steps (reached, collided, timeout), and prange's contiguous blocks left one
+    # thread idle while the other finished the long runs.  Each robot is still one _robot call.
+    n = X.shape[0]
+    nt = max(1, min(get_num_threads(), n))
+    for k in prange(nt):
+        for i in range(k, n, nt):
+            _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
+                   rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
+                   status, t_end, last_out, min_clear, path_len)
 
 
 @njit(cache=True, fastmath={"contract"}, error_model="numpy")

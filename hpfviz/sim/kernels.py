@@ -36,10 +36,11 @@ import math
 import types
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 CODES = {"kinematic": 0, "linear-damping": 1, "nadf": 2, "sliding-mode": 3}
 RUNNING, REACHED, COLLIDED = 0, 1, 2
+LANES = 64  # round-robin lanes of the parallel kernel (load balance across threads)
 
 
 # Hot-path helpers: ``_sample`` and ``_deriv`` touch the descent array and are inlined at the
@@ -228,11 +229,13 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
     ``lb (ny, nx, 3)`` per-cell clearance bounds, cells of size ``hl`` [m]
     (:func:`clearance_bound`).  ``rec (N, R, 4)`` receives the state every ``record_every``
     steps (R = 0 to skip); after a terminal event the last state is repeated."""
-    # Robots are dealt round-robin to the threads (robot i to thread i mod T): runs end at very
-    # different steps (reached, collided, timeout), and prange's contiguous blocks left one
-    # thread idle while the other finished the long runs.  Each robot is still one _robot call.
+    # Robots are dealt round-robin to LANES lanes (robot i to lane i mod LANES) and prange splits
+    # the lanes between the threads: runs end at very different steps (reached, collided,
+    # timeout), and prange's contiguous blocks of robots left one thread idle while the other
+    # finished the long runs.  Each robot is still one _robot call.  (A constant, not
+    # get_num_threads(): that is a dynamic global and would stop numba caching the kernel.)
     n = X.shape[0]
-    nt = max(1, min(get_num_threads(), n))
+    nt = max(1, min(LANES, n))
     for k in prange(nt):
         for i in range(k, n, nt):
             _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,

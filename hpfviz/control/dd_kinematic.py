@@ -21,8 +21,9 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from ..robots.diff_drive import DiffDriveParams, heading_error
-from .base import Controller, ControllerParams, register
+from ..robots.diff_drive import heading_error
+from ._diff_drive import DiffDriveController
+from .base import ControllerParams, register
 
 
 class DDKinematicParams(ControllerParams):
@@ -30,22 +31,11 @@ class DDKinematicParams(ControllerParams):
 
 
 @register
-class DDKinematic(Controller):
+class DDKinematic(DiffDriveController):
     name = "dd-kinematic"
-    robot = "diff-drive"
     model = "dd-kinematic"
     equation = "eq. 7, 10"
     Params = DDKinematicParams
-
-    def __init__(self, params=None):
-        super().__init__(params)
-        self.robot_params = DiffDriveParams()
-
-    def bind(self, context) -> None:
-        """Take r and W from the scenario's robot block (A of eq. 9 depends on them)."""
-        sc = context.get("scenario") if context else None
-        if sc is not None and getattr(sc, "robot", None) is not None:
-            self.robot_params = DiffDriveParams.from_robot(sc.robot)
 
     def command(self, state: np.ndarray, ug: np.ndarray) -> np.ndarray:
         """(v [m/s], w [rad/s]) (N, 2) of eq. 7 with the sign fix."""

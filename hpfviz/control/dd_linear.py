@@ -31,8 +31,9 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from ..robots.diff_drive import DiffDriveParams, heading_error
-from .base import Controller, ControllerParams, register
+from ..robots.diff_drive import heading_error
+from ._diff_drive import DiffDriveController
+from .base import ControllerParams, register
 
 
 class DDLinearParams(ControllerParams):
@@ -40,21 +41,10 @@ class DDLinearParams(ControllerParams):
     Kd: float = Field(2.0, gt=0, le=1e4, description="Rate-feedback (damping) gain Kd [1/s].")
 
 
-class DDTorqueController(Controller):
+class DDTorqueController(DiffDriveController):
     """Base of the differential-drive torque laws: torques = B^-1 accel(state, u_g)."""
 
-    robot = "diff-drive"
     model = "dd-dynamic"
-
-    def __init__(self, params=None):
-        super().__init__(params)
-        self.robot_params = DiffDriveParams()
-
-    def bind(self, context) -> None:
-        """Take M, r, W and the inertia model from the scenario's robot block (B of eq. 12)."""
-        sc = context.get("scenario") if context else None
-        if sc is not None and getattr(sc, "robot", None) is not None:
-            self.robot_params = DiffDriveParams.from_robot(sc.robot)
 
     def accel(self, state: np.ndarray, ug: np.ndarray) -> np.ndarray:
         """Desired (dv/dt [m/s²], dw/dt [rad/s²]) (N, 2)."""

@@ -338,14 +338,15 @@ def _solve_terminal(prob: Problem, warm, t0):
 
 
 def solve_field(scenario, **options) -> Field:
-    """Solve the field of a scenario (duck-typed: ``check_layout()``, ``occupancy()``,
+    """Solve the field of a scenario (duck-typed: ``check_layout(blocked=)``, ``occupancy()``,
     ``grid()``, ``start``, ``goal``, ``field.bc``, ``field.regions``, ``terminal_radius()``).
 
     Options override the scenario's ``bc``, ``terminal_radius``, ``regions`` and pass on to
     :func:`solve` (``method``, ``tol``, ``warm``, ``progress``, ``flatness``, ``start_outflow``, ``goal_point``)."""
-    scenario.check_layout()
+    blocked = scenario.occupancy()  # rasterised once: the layout check and the solve share it
+    scenario.check_layout(blocked=blocked)
     spec = getattr(scenario, "field", None)
     options.setdefault("bc", getattr(spec, "bc", "neumann"))
     options.setdefault("terminal_radius", scenario.terminal_radius())
     options.setdefault("regions", tuple(getattr(spec, "regions", ()) or ()))
-    return solve(scenario.occupancy(), scenario.grid(), scenario.start, scenario.goal, **options)
+    return solve(blocked, scenario.grid(), scenario.start, scenario.goal, **options)

@@ -271,10 +271,11 @@ class Scenario(_Model):
                 raise ValueError(f"{label} {[px, py]} lies outside the world (0, {w}) x (0, {h})")
         return self
 
-    def check_layout(self) -> "Scenario":
+    def check_layout(self, blocked: np.ndarray | None = None) -> "Scenario":
         """Semantic checks that need the geometry: start/goal inside an obstacle or a blocked
         cell, goal unreachable from the start.  Raises a pydantic ``ValidationError`` whose
-        ``loc`` names the field.
+        ``loc`` names the field.  ``blocked``: this scenario's :meth:`occupancy`, when the
+        caller has it already (a solve needs it too: rasterise once).
 
         Kept apart from structural validation on purpose: an editor (or the issue's example,
         whose start lies inside its triangle) may hold such a layout while it is being edited;
@@ -287,7 +288,7 @@ class Scenario(_Model):
                     problems.append((label, f"{list(p)} lies inside obstacles[{i}] ({self.obstacles[i].kind})"))
                     break
         if not problems:
-            problems = self._reachability_problems()
+            problems = self._reachability_problems(self.occupancy() if blocked is None else blocked)
         if problems:
             raise ValidationError.from_exception_data(
                 "Scenario",
@@ -299,11 +300,10 @@ class Scenario(_Model):
             )
         return self
 
-    def _reachability_problems(self) -> list[tuple[str, str]]:
+    def _reachability_problems(self, blocked: np.ndarray) -> list[tuple[str, str]]:
         from scipy import ndimage
 
         grid = self.grid()
-        blocked = self.occupancy()
         r = self.terminal_radius()
         out = []
         cells = {}

@@ -365,15 +365,14 @@ class Stepper:
             if not np.all(np.abs(x1) <= DIVERGED_STATE):  # NaN, inf or numerically blown up
                 # the integrator (or the closed loop) diverged: stop honestly instead of
                 # carrying 1e51 states to the horizon (e.g. RK4 with dt > 2.785 / Kd)
-                self.t, self.k = t + dt, self.k + 1
-                self._finish("timeout", {"kind": "diverged", "t": self.t,
-                                         "max_abs_state": float(np.nanmax(np.abs(np.where(np.isfinite(x1), x1, np.inf))))})
+                self.t, self.k = t1, self.k + 1
+                self._finish("timeout", {"kind": "diverged", "t": t1,
+                                         "max_abs_state": float(np.abs(np.nan_to_num(x1, nan=np.inf)).max())})
                 break
             c1 = float(ctx.clearance(x1[:, 0:2])[0])
-            finite = True
             collided = c1 < 0
             if collided:
-                s = self._c / (self._c - c1) if finite and self._c > c1 else 1.0
+                s = self._c / (self._c - c1) if self._c > c1 else 1.0
                 t1 = t + s * dt
                 x1 = x + s * (x1 - x)
             self.t, self.x, self._c, self.k = t1, x1, c1, self.k + 1

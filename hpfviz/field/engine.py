@@ -337,14 +337,19 @@ def _solve_terminal(prob: Problem, warm, t0):
     return V, info
 
 
-def solve_field(scenario, **options) -> Field:
+def solve_field(scenario, *, checked: bool = False, blocked=None, **options) -> Field:
     """Solve the field of a scenario (duck-typed: ``check_layout(blocked=)``, ``occupancy()``,
     ``grid()``, ``start``, ``goal``, ``field.bc``, ``field.regions``, ``terminal_radius()``).
 
     Options override the scenario's ``bc``, ``terminal_radius``, ``regions`` and pass on to
-    :func:`solve` (``method``, ``tol``, ``warm``, ``progress``, ``flatness``, ``start_outflow``, ``goal_point``)."""
-    blocked = scenario.occupancy()  # rasterised once: the layout check and the solve share it
-    scenario.check_layout(blocked=blocked)
+    :func:`solve` (``method``, ``tol``, ``warm``, ``progress``, ``flatness``, ``start_outflow``, ``goal_point``).
+    ``checked=True`` skips :meth:`check_layout` for a caller that has just run it on this very
+    scenario (the live lab validates every edit before solving it); ``blocked`` passes the
+    occupancy that caller already rasterised."""
+    if blocked is None:
+        blocked = scenario.occupancy()  # rasterised once: the layout check and the solve share it
+    if not checked:
+        scenario.check_layout(blocked=blocked)
     spec = getattr(scenario, "field", None)
     options.setdefault("bc", getattr(spec, "bc", "neumann"))
     options.setdefault("terminal_radius", scenario.terminal_radius())

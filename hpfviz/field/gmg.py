@@ -22,6 +22,7 @@ The unknown layout is the ``(ny, nx)`` grid itself (non-unknown cells hold 0).
 from __future__ import annotations
 
 import time
+from functools import cached_property
 
 import numpy as np
 
@@ -147,11 +148,21 @@ class Level:
         d = dg + cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :]
         self.diag = np.ascontiguousarray(np.where(m, d, 0.0))
         self.invd = np.ascontiguousarray(np.where(m, 1.0 / np.where(m, d, 1.0), 0.0))
-        # the smoother reads float32 copies (the sweeps are memory bound; the preconditioner
-        # stays a fixed symmetric operator, and CG applies the exact float64 stencil)
-        self.cx32 = self.cx.astype(np.float32)
-        self.cy32 = self.cy.astype(np.float32)
-        self.invd32 = self.invd.astype(np.float32)
+
+    # the smoother reads float32 copies (the sweeps are memory bound; the preconditioner stays a
+    # fixed symmetric operator, and CG applies the exact float64 stencil); made on first use, so
+    # a fine level handled by :mod:`hpfviz.field.gmg_fine` never builds them
+    @cached_property
+    def cx32(self):
+        return self.cx.astype(np.float32)
+
+    @cached_property
+    def cy32(self):
+        return self.cy.astype(np.float32)
+
+    @cached_property
+    def invd32(self):
+        return self.invd.astype(np.float32)
 
     @property
     def shape(self):
@@ -223,7 +234,7 @@ class Level:
 class GMG:
     """The hierarchy and the symmetric V-cycle preconditioner."""
 
-    def __init__(self, fine: Level, alpha: float = ALPHA, nu: int = NU):
+    def __init__(self, fine: Level, alpha: float = ALPHA, nu: int = NU, packed: bool = True):
         self.levels = [fine]
         while self.levels[-1].m.sum() > COARSEST and min(self.levels[-1].shape) > 2:
             lv = self.levels[-1]
@@ -241,6 +252,13 @@ class GMG:
         self.alpha = alpha
         self.nu = nu
         self._buffers: dict = {}
+        # the fine level in packed float32 byte-code form when its stencil allows (eq. 1 problems)
+        self.fine = None
+        if packed and len(self.levels) > 1:
+            from .gmg_fine import PackedFine, unit_stencil
+
+            if unit_stencil(fine.m, fine.cx, fine.cy, fine.dg):
+                self.fine = PackedFine(fine.m, fine.cx, fine.cy, fine.dg)
 
     def _buffer(self, key, shape) -> np.ndarray:
         """A zeroed work array of ``shape``, allocated once per key (no fresh pages per cycle)."""
@@ -281,6 +299,10 @@ class GMG:
 def pcg(gmg: GMG, b: np.ndarray, x0: np.ndarray | None, tol: float, maxiter: int = 500, progress=None):
     """Preconditioned CG on the fine stencil; returns ``(x (ny, nx), iterations, relative
     residual)``.  The vector updates are fused compiled loops (one pass each)."""
+    if gmg.fine is not None:
+        from .gmg_fine import pcg_packed
+
+        return pcg_packed(gmg, gmg.fine, b, x0, tol, maxiter=maxiter, progress=progress)
     m = gmg.levels[0].m
     b = np.ascontiguousarray(np.where(m, b, 0.0))
     xp = np.zeros((b.shape[0] + 2, b.shape[1] + 2))

@@ -1,0 +1,268 @@
+"""The fine level of :mod:`hpfviz.field.gmg` in checkerboard-packed single precision.
+
+Used when every fine face conductance is 0 or 1 (the isotropic eq. 1 problems, Neumann and
+Dirichlet; NAHPF keeps the general path).  Then a cell's whole stencil is one byte: four
+neighbour bits and its diagonal (an integer 1..4), and a red-black Gauss-Seidel sweep reads
+~9 bytes per cell instead of ~28 (the sweeps are memory bound), in unit-stride loops that the
+compiler vectorises (the interleaved natural layout forces stride-2 gathers).
+
+Layout: cell (j, i) has colour ``c = (i + j) % 2`` and packed column ``k = i // 2``; arrays are
+``(2, ny + 2, W + 2)`` with ``W = (nx + 1) // 2`` and a zero halo, cell at ``[c, j + 1, k + 1]``.
+In row j the colour-c cells sit at ``i = 2k + s`` with ``s = (j + c) % 2``, so their left,
+right, lower and upper neighbours (all of the other colour) are at packed columns
+``k + s - 1``, ``k + s``, ``k``, ``k``.  The 2x2 block (J, I) of the coarse level holds packed
+column ``I`` of rows ``2J`` and ``2J + 1`` in both colours.
+
+Precision: the preconditioner (the V-cycle) runs in float32; CG keeps float64 vectors and the
+float64 operator, so the solve still converges to a 1e-10 relative residual (the preconditioner
+only has to be a good, fixed approximation of A^-1; its rounding at 1e-7 costs no iterations).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .gmg import _jit, njit
+
+LUT = np.array([0.0, 1.0, 1 / 2, 1 / 3, 1 / 4, 1 / 5, 1 / 6, 1 / 7], dtype=np.float32)
+BIT_L, BIT_R, BIT_D, BIT_U = 1, 2, 4, 8
+
+
+def unit_stencil(u, cx, cy, dg) -> bool:
+    """True when the stencil fits one byte per cell (conductances 0/1, integer diagonal <= 7)."""
+    ok_c = bool(np.all((cx == 0) | (cx == 1)) and np.all((cy == 0) | (cy == 1)))
+    if not ok_c:
+        return False
+    deg = (cx[:, :-1] > 0).astype(np.int64) + (cx[:, 1:] > 0) + (cy[:-1, :] > 0) + (cy[1:, :] > 0)
+    d = dg[u]
+    return bool(np.all((d == np.rint(d)) & (d >= 0) & (d + deg[u] <= 7)))
+
+
+def encode(u, cx, cy, dg) -> np.ndarray:
+    """Natural ``(ny, nx)`` uint8 codes: neighbour bits | diagonal << 4 (0 off the unknowns)."""
+    nb = ((cx[:, :-1] > 0) * BIT_L + (cx[:, 1:] > 0) * BIT_R + (cy[:-1, :] > 0) * BIT_D
+          + (cy[1:, :] > 0) * BIT_U).astype(np.uint8)
+    deg = (cx[:, :-1] > 0).astype(np.int64) + (cx[:, 1:] > 0) + (cy[:-1, :] > 0) + (cy[1:, :] > 0)
+    diag = np.rint(dg).astype(np.int64) + deg
+    return np.where(u, nb | (diag << 4).astype(np.uint8), 0).astype(np.uint8)
+
+
+@_jit
+def pack(a, out):
+    """Natural ``a (ny, nx)`` -> packed ``out (2, ny+2, W+2)`` (halo untouched)."""
+    ny, nx = a.shape
+    for j in range(ny):
+        for i in range(nx):
+            out[(i + j) & 1, j + 1, i // 2 + 1] = a[j, i]
+
+
+@_jit
+def unpack(p, out):
+    ny, nx = out.shape
+    for j in range(ny):
+        for i in range(nx):
+            out[j, i] = p[(i + j) & 1, j + 1, i // 2 + 1]
+
+
+def _jitr(f):
+    """Compiled with re-association allowed, so the reductions vectorise (sums in another order)."""
+    return njit(cache=True, fastmath={"reassoc", "contract"})(f) if njit is not None else f
+
+
+# Every kernel works on 1-D row views (``X[c, j]``): with them the compiler vectorises the
+# inner loops (a 3-D index, or a table lookup such as 1/diag[code], keeps them scalar: 5x slower).
+
+@_jit
+def _row(xc, xm, xd, xu, bc, cc, dc, s):
+    """Gauss-Seidel update of one packed row: ``xm, xd, xu`` the other colour's rows j, j-1, j+1."""
+    for k in range(1, xc.shape[0] - 1):
+        cd = cc[k]
+        v = (bc[k] + np.float32(cd & 1) * xm[k + s - 1] + np.float32((cd >> 1) & 1) * xm[k + s]
+             + np.float32((cd >> 2) & 1) * xd[k] + np.float32((cd >> 3) & 1) * xu[k])
+        xc[k] = v * dc[k]
+
+
+@_jit
+def sweep(X, B, code, D, first):
+    """One red-black sweep, colour ``first`` then the other, fused in one pass over memory
+    (row j of the first colour, then row j-1 of the second: identical to two half sweeps).
+    ``D`` holds 1/diagonal (float32, 0 off the unknowns)."""
+    ny = X.shape[1] - 2
+    for jj in range(ny + 1):
+        for h in range(2):
+            j = jj - h
+            if j < 0 or j >= ny:
+                continue
+            c = first if h == 0 else 1 - first
+            o = 1 - c
+            _row(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], code[c, j + 1], D[c, j + 1],
+                 (j + c) & 1)
+
+
+@_jit
+def residual_restrict(X, B, code, rc):
+    """``rc (Ny, Nx)`` float64 = 2x2 block sums of ``B - A X`` (float32 packed inputs)."""
+    ny = X.shape[1] - 2
+    W = X.shape[2] - 2
+    rc[:, :] = 0.0
+    for c in range(2):
+        o = 1 - c
+        for j in range(ny):
+            s = (j + c) & 1
+            xc, xm, xd, xu = X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2]
+            bc, cc, out = B[c, j + 1], code[c, j + 1], rc[j // 2]
+            for k in range(1, W + 1):
+                cd = cc[k]
+                r = (bc[k] - np.float32(cd >> 4) * xc[k]
+                     + np.float32(cd & 1) * xm[k + s - 1] + np.float32((cd >> 1) & 1) * xm[k + s]
+                     + np.float32((cd >> 2) & 1) * xd[k] + np.float32((cd >> 3) & 1) * xu[k])
+                out[k - 1] += r
+
+
+@_jit
+def prolong_add(X, ep, D, alpha):
+    """X += alpha * (piecewise-constant prolongation of the padded natural coarse ``ep``), on the
+    unknowns (``D != 0``)."""
+    ny = X.shape[1] - 2
+    W = X.shape[2] - 2
+    a = np.float32(alpha)
+    for c in range(2):
+        for j in range(ny):
+            x, e, d = X[c, j + 1], ep[j // 2 + 1], D[c, j + 1]
+            for k in range(1, W + 1):
+                x[k] += (a * np.float32(e[k])) if d[k] != 0 else np.float32(0.0)
+
+
+@_jitr
+def apply_dot(P, Q, code):
+    """``Q = A P`` (float64 packed) and returns ``P . Q``."""
+    ny = P.shape[1] - 2
+    W = P.shape[2] - 2
+    acc = 0.0
+    for c in range(2):
+        o = 1 - c
+        for j in range(ny):
+            s = (j + c) & 1
+            pc, pm, pd, pu = P[c, j + 1], P[o, j + 1], P[o, j], P[o, j + 2]
+            cc, q = code[c, j + 1], Q[c, j + 1]
+            for k in range(1, W + 1):
+                cd = cc[k]
+                v = (np.float64(cd >> 4) * pc[k] - np.float64(cd & 1) * pm[k + s - 1]
+                     - np.float64((cd >> 1) & 1) * pm[k + s]
+                     - np.float64((cd >> 2) & 1) * pd[k] - np.float64((cd >> 3) & 1) * pu[k])
+                q[k] = v
+                acc += v * pc[k]
+    return acc
+
+
+@_jitr
+def update_xr(X, R, R32, P, Q, a):
+    """x += a p; r -= a q; r32 = float32(r); returns |r|^2."""
+    s = 0.0
+    for c in range(2):
+        for j in range(X.shape[1]):
+            x, r_, r32, p, q = X[c, j], R[c, j], R32[c, j], P[c, j], Q[c, j]
+            for k in range(X.shape[2]):
+                x[k] += a * p[k]
+                r = r_[k] - a * q[k]
+                r_[k] = r
+                r32[k] = np.float32(r)
+                s += r * r
+    return s
+
+
+@_jitr
+def dot32(R, Z):
+    s = 0.0
+    for c in range(2):
+        for j in range(R.shape[1]):
+            r, z = R[c, j], Z[c, j]
+            for k in range(R.shape[2]):
+                s += r[k] * np.float64(z[k])
+    return s
+
+
+@_jit
+def update_p(P, Z, beta):
+    for c in range(2):
+        for j in range(P.shape[1]):
+            p, z = P[c, j], Z[c, j]
+            for k in range(P.shape[2]):
+                p[k] = np.float64(z[k]) + beta * p[k]
+
+
+class PackedFine:
+    """The fine level: byte codes, work arrays and its half of the V-cycle."""
+
+    def __init__(self, u, cx, cy, dg):
+        ny, nx = u.shape
+        self.shape = (ny, nx)
+        self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
+        self.code = np.zeros(self.pshape, dtype=np.uint8)
+        pack(encode(u, cx, cy, dg), self.code)
+        self.D = np.ascontiguousarray(LUT[self.code >> 4])  # 1/diagonal, 0 off the unknowns
+        self.Z = np.zeros(self.pshape, dtype=np.float32)
+
+    def zeros(self, dtype=np.float64) -> np.ndarray:
+        return np.zeros(self.pshape, dtype=dtype)
+
+    def to_packed(self, a: np.ndarray, dtype=np.float64) -> np.ndarray:
+        out = self.zeros(dtype)
+        pack(np.ascontiguousarray(a, dtype=dtype), out)
+        return out
+
+    def to_natural(self, p: np.ndarray) -> np.ndarray:
+        out = np.empty(self.shape, dtype=p.dtype)
+        unpack(p, out)
+        return out
+
+    def vcycle(self, gmg, B32: np.ndarray) -> np.ndarray:
+        """Symmetric V-cycle for the packed float32 right-hand side -> packed float32 correction
+        (a work array, valid until the next call).  ``gmg`` supplies the coarse levels."""
+        Z = self.Z
+        Z.fill(0.0)
+        for _ in range(gmg.nu):
+            sweep(Z, B32, self.code, self.D, 0)
+        rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
+        residual_restrict(Z, B32, self.code, rc)
+        ep = gmg.vcycle(rc, 1)
+        prolong_add(Z, ep, self.D, gmg.alpha)
+        for _ in range(gmg.nu):
+            sweep(Z, B32, self.code, self.D, 1)
+        return Z
+
+
+def pcg_packed(gmg, fine: PackedFine, b, x0, tol, maxiter=500, progress=None):
+    """Preconditioned CG in the packed layout (same contract as :func:`hpfviz.field.gmg.pcg`)."""
+    m = gmg.levels[0].m
+    B = fine.to_packed(np.where(m, b, 0.0))
+    X = fine.zeros()
+    if x0 is not None:
+        X = fine.to_packed(np.where(m, x0, 0.0))
+    nb = float(np.sqrt(np.vdot(B, B))) or 1.0
+    Q = fine.zeros()
+    apply_dot(X, Q, fine.code)
+    R = B - Q
+    res = float(np.sqrt(np.vdot(R, R))) / nb
+    it = 0
+    if res > tol:
+        R32 = R.astype(np.float32)
+        Z = fine.vcycle(gmg, R32)
+        P = Z.astype(np.float64)
+        rz = dot32(R, Z)
+        while it < maxiter:
+            it += 1
+            pq = apply_dot(P, Q, fine.code)
+            a = rz / pq
+            res = float(np.sqrt(update_xr(X, R, R32, P, Q, a))) / nb
+            if progress is not None:
+                progress(it, res)
+            if res <= tol:
+                break
+            Z = fine.vcycle(gmg, R32)
+            rz_new = dot32(R, Z)
+            update_p(P, Z, rz_new / rz)
+            rz = rz_new
+    apply_dot(X, Q, fine.code)  # true residual (the recurrence drifts slightly)
+    Rt = B - Q
+    return fine.to_natural(X), it, float(np.sqrt(np.vdot(Rt, Rt))) / nb

@@ -1,0 +1,108 @@
+"""The packed single-precision fine level of the multigrid (hpfviz.field.gmg_fine) against the
+general natural-layout kernels it replaces, on odd-sized cluttered layouts."""
+
+import numpy as np
+import pytest
+
+from hpfviz.field import Grid, build_problem
+from hpfviz.field import gmg as G
+from hpfviz.field import gmg_fine as F
+
+
+def layout(ny=53, nx=71, bc="neumann", seed=0, p=0.18):
+    """A cluttered layout with odd sides (the packed rows then differ in length): random single
+    blocked cells with probability ``p`` plus random boxes."""
+    rng = np.random.default_rng(seed)
+    b = rng.random((ny, nx)) < p
+    for _ in range(12):
+        j, i = rng.integers(0, ny - 8), rng.integers(0, nx - 8)
+        b[j : j + rng.integers(2, 8), i : i + rng.integers(2, 8)] = True
+    b[:3, :3] = b[-3:, -3:] = False
+    g = Grid(nx=nx, ny=ny, resolution=0.1)
+    prob, _, _ = build_problem(b, g, (0.15, 0.15), ((nx - 1.5) * 0.1, (ny - 1.5) * 0.1), bc=bc)
+    return prob
+
+
+@pytest.fixture(params=["neumann", "dirichlet"])
+def stencil(request):
+    return layout(bc=request.param).stencil()
+
+
+def test_pack_unpack_round_trip():
+    a = np.arange(7 * 9, dtype=float).reshape(7, 9)
+    fine = F.PackedFine(np.ones((7, 9), bool), np.ones((7, 10)), np.ones((8, 9)), np.zeros((7, 9)))
+    p = fine.to_packed(a)
+    assert p.shape == (2, 9, 7)
+    assert np.array_equal(fine.to_natural(p), a)
+    assert p.sum() == a.sum()  # every cell lands in exactly one slot
+    # colour of (j, i) is (i + j) % 2, packed column i // 2
+    assert p[1, 1 + 2, 1 + 3] == a[2, 7] and p[0, 1 + 3, 1 + 2] == a[3, 5]
+
+
+def test_codes_hold_the_stencil(stencil):
+    u, cx, cy, dg, _ = stencil
+    assert F.unit_stencil(u, cx, cy, dg)
+    code = F.encode(u, cx, cy, dg)
+    lv = G.Level(u, cx, cy, dg)
+    assert np.array_equal(code >> 4, np.rint(lv.diag).astype(np.uint8))
+    assert np.array_equal((code & 1) > 0, cx[:, :-1] > 0) and np.array_equal((code & 8) > 0, cy[1:, :] > 0)
+    assert not F.unit_stencil(u, cx * 0.5, cy, dg)  # NAHPF-like conductances keep the general path
+    assert G.GMG(G.Level(u, 0.5 * cx, 0.5 * cy, dg)).fine is None
+
+
+def test_packed_operator_equals_the_natural_stencil(stencil):
+    u, cx, cy, dg, _ = stencil
+    fine = F.PackedFine(u, cx, cy, dg)
+    lv = G.Level(u, cx, cy, dg)
+    v = np.where(u, np.random.default_rng(1).standard_normal(u.shape), 0.0)
+    vp = np.zeros((u.shape[0] + 2, u.shape[1] + 2))
+    vp[1:-1, 1:-1] = v
+    ref = np.empty(u.shape)
+    G._apply(vp, ref, lv.cx, lv.cy, lv.diag)
+    P = fine.to_packed(v)
+    Q = fine.zeros()
+    pq = F.apply_dot(P, Q, fine.code)
+    assert np.allclose(fine.to_natural(Q), ref, rtol=0, atol=1e-12)
+    assert pq == pytest.approx(float(np.vdot(v, ref)), rel=1e-12)
+
+
+@pytest.mark.parametrize("first", [0, 1])
+def test_packed_sweep_and_restriction_equal_the_natural_ones(stencil, first):
+    u, cx, cy, dg, _ = stencil
+    fine = F.PackedFine(u, cx, cy, dg)
+    lv = G.Level(u, cx, cy, dg)
+    rng = np.random.default_rng(2)
+    b = np.where(u, rng.standard_normal(u.shape), 0.0)
+    vp = np.zeros((u.shape[0] + 2, u.shape[1] + 2))
+    X = fine.zeros(np.float32)
+    B = fine.to_packed(b, np.float32)
+    for _ in range(2):
+        G._rb_sweep(vp, b, lv.cx, lv.cy, lv.invd, first)
+        F.sweep(X, B, fine.code, fine.D, first)
+    assert np.allclose(fine.to_natural(X), vp[1:-1, 1:-1], rtol=0, atol=1e-5 * np.abs(vp).max())
+    coarse = lv.coarsen()
+    rc_ref, rc = np.zeros(coarse.shape), np.zeros(coarse.shape)
+    G._residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc_ref)
+    F.residual_restrict(X, B, fine.code, rc)
+    assert np.allclose(rc, rc_ref, rtol=0, atol=1e-4 * np.abs(rc_ref).max())
+    ep = np.zeros((coarse.shape[0] + 2, coarse.shape[1] + 2))
+    ep[1:-1, 1:-1] = rng.standard_normal(coarse.shape)
+    G._prolong_add(vp, ep, lv.m, 1.8)
+    F.prolong_add(X, ep, fine.D, 1.8)
+    assert np.allclose(fine.to_natural(X), vp[1:-1, 1:-1], rtol=0, atol=1e-5 * np.abs(vp).max())
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+def test_packed_pcg_matches_the_general_path(bc):
+    prob = layout(ny=151, nx=203, bc=bc, seed=3, p=0.0)  # > COARSEST cells: a real hierarchy
+    u, cx, cy, dg, rhs = prob.stencil()
+    packed = G.GMG(G.Level(u, cx, cy, dg))
+    general = G.GMG(G.Level(u, cx, cy, dg), packed=False)
+    assert packed.fine is not None and general.fine is None and len(packed.levels) > 1
+    xp, itp, resp = G.pcg(packed, rhs, None, 1e-11)
+    xg, itg, resg = G.pcg(general, rhs, None, 1e-11)
+    assert resp <= 1e-11 and resg <= 1e-11  # single-precision preconditioner, double-precision answer
+    assert itp <= itg + 2
+    assert np.max(np.abs(xp - xg)[u]) <= 1e-9
+    A, b, idx = prob.system()
+    assert np.linalg.norm(b - A @ xp[idx >= 0]) <= 1e-10 * np.linalg.norm(b)

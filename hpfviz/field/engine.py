@@ -5,6 +5,7 @@ Pure numpy/scipy/pyamg; the scenario is duck-typed in :func:`solve_field` (no py
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from dataclasses import field as dc_field
@@ -26,7 +27,7 @@ from .guidance import (
     unitize,
 )
 from .problem import Problem, build_problem
-from .solvers import SolveInfo, TerminalSolver, rel_residual, solve_linear
+from .solvers import SolveInfo, TerminalSolver, one_blas_thread, rel_residual, solve_linear
 
 
 @dataclass(eq=False)
@@ -189,7 +190,7 @@ def _initial_guess(prob: Problem, idx, warm: Field | None, bc: str):
     return np.where(ok, v, fill)
 
 
-def solve(
+def _solve(
     blocked,
     grid: Grid,
     start,
@@ -275,6 +276,12 @@ def solve(
         problem=prob,
         _cache={"terminal_solver": ts} if (ts := getattr(info, "_terminal_solver", None)) is not None else {},
     )
+
+
+@functools.wraps(_solve)
+def solve(*args, **kwargs) -> Field:
+    with one_blas_thread():  # BLAS only in small pieces here: its threads cost more than they give
+        return _solve(*args, **kwargs)
 
 
 def solve_problem(prob: Problem, *, method="amg", tol=1e-10, warm=None, progress=None, x0=None):

@@ -41,6 +41,22 @@ class SolveInfo:
     nahpf_iterations: int = 0
 
 
+_BLAS = None
+
+
+def one_blas_thread():
+    """Context manager: BLAS limited to one thread.  The solves call BLAS only in small pieces
+    (vector dots, the coarse-level LU and its triangular solves); OpenBLAS's worker threads then
+    cost more than they give, 2x on a busy 2-core machine (NOTES §1b).  The controller is made
+    once (its first lookup of the loaded libraries is the slow part); entering costs ~10 µs."""
+    global _BLAS
+    if _BLAS is None:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
+
+
 def rel_residual(A, b, x) -> float:
     nb = float(np.linalg.norm(b))
     r = float(np.linalg.norm(b - A @ x))

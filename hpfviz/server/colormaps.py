@@ -62,7 +62,7 @@ def viridis(u: np.ndarray) -> np.ndarray:
     1024-entry lookup table (max error below one colour step)."""
     u = np.nan_to_num(np.asarray(u, dtype=float), nan=0.0)
     idx = np.rint(np.clip(u, 0.0, 1.0) * (len(_LUT) - 1)).astype(np.intp)
-    return _LUT[idx]
+    return np.take(_LUT, idx, axis=0)  # = _LUT[idx], faster for large images
 
 
 def normalise(values: np.ndarray, mode: str = "linear") -> np.ndarray:

@@ -43,13 +43,17 @@ def error_message(exc: BaseException) -> str:
 
 
 # --------------------------------------------------------------------------------- field
-def solve(scenario, warm=None, method: str | None = None, progress=None):
+def solve(scenario, warm=None, method: str | None = None, progress=None, blocked=None):
     """Solve the scenario's field (paper eq. 1), warm-started from ``warm`` when compatible;
     ``method`` one of :func:`hpfviz.field.solve`'s methods (None: the engine's default);
-    ``progress(iteration, residual)`` is called by the iterative solvers."""
+    ``progress(iteration, residual)`` is called by the iterative solvers.  ``blocked``: the
+    occupancy of a scenario the server has just validated (``validate_scenario``): the solve
+    then skips the layout check and the rasterisation (both done once per edit)."""
     from ..field import solve_field
 
     options = {} if method is None else {"method": method}
+    if blocked is not None:
+        options.update(checked=True, blocked=blocked)
     if progress is not None:
         options["progress"] = progress
     if warm is not None:

@@ -20,9 +20,9 @@ def quiver(descent: np.ndarray, free: np.ndarray, resolution: float, spacing: in
     non-finite descent are skipped.  Returns ``(starts (N, 2), ends (N, 2), stride)`` [m]."""
     d = np.asarray(descent, dtype=float)
     ny, nx = d.shape[:2]
-    ok = np.asarray(free, dtype=bool) & np.all(np.isfinite(d), axis=-1)
     mag = np.hypot(d[..., 0], d[..., 1])
-    ok &= mag > 0
+    # |d| is finite exactly when both components are (hypot gives inf for an inf, NaN for a NaN)
+    ok = np.asarray(free, dtype=bool) & np.isfinite(mag) & (mag > 0)
     stride = max(1, int(spacing))
     while True:
         off = stride // 2

@@ -29,6 +29,9 @@ def ear_clip(points: np.ndarray) -> np.ndarray:
     idx = list(range(k))
     if polygon_area(p) < 0:
         idx.reverse()
+    fan = _convex_fan(p, idx)
+    if fan is not None:  # strictly convex (circles, rectangles): every fan triangle is an ear
+        return fan
     tris: list[tuple[int, int, int]] = []
     eps = 1e-12 * max(1.0, float(np.ptp(p, axis=0).max()) ** 2)
 
@@ -68,6 +71,25 @@ def ear_clip(points: np.ndarray) -> np.ndarray:
     if len(idx) == 3 and abs(cross(p[idx[0]], p[idx[1]], p[idx[2]])) > eps:
         tris.append((idx[0], idx[1], idx[2]))
     return np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+
+
+def _convex_fan(p: np.ndarray, idx: list[int]) -> np.ndarray | None:
+    """The fan triangulation from ``idx[0]`` when the polygon ``p[idx]`` (counter-clockwise) is
+    strictly convex and winds once -- what ear clipping would return up to the choice of
+    diagonals, in O(K) instead of O(K^3) -- else None (concave, degenerate or self-crossing)."""
+    q = p[idx]
+    e = np.roll(q, -1, axis=0) - q  # edge i: q[i] -> q[i+1]
+    en = np.roll(e, -1, axis=0)
+    cr = e[:, 0] * en[:, 1] - e[:, 1] * en[:, 0]
+    eps = 1e-12 * max(1.0, float(np.ptp(p, axis=0).max()) ** 2)
+    if not np.all(cr > eps):
+        return None
+    turn = np.arctan2(cr, np.einsum("ij,ij->i", e, en)).sum()  # 2 pi for a simple convex polygon
+    if abs(turn - 2.0 * np.pi) > 1e-6:
+        return None
+    ia = np.asarray(idx)
+    j = np.arange(1, len(idx) - 1)
+    return np.stack([np.full(len(j), ia[0]), ia[j], ia[j + 1]], axis=1).astype(np.int64)
 
 
 def circle_polygon(cx: float, cy: float, r: float, segments: int = 40) -> np.ndarray:

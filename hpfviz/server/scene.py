@@ -141,14 +141,19 @@ class LabScene:
         self._last_tick = time.monotonic()
         self._height = None  # filled, normalised potential (ny, nx) in [0, 1]
         self._potential_filled = None
+        self._filled_for = None  # the field _potential_filled / _height belong to
         self._grid = None  # (nx, ny, h)
         self._markers: dict[str, Any] = {}
         self._marker_radius = None
+        self._outline_key = None  # (W, H) the outline was drawn for
+        self._obstacles_key = None  # what /layout/obstacles shows: [(shape, bytes, height)] per polygon
+        self._prisms: dict = {}  # extruded prism per polygon key (the current obstacles only)
         self._streamline_gen = 0
         self.arrow_count = 0
         self.arrow_stride = 0
         self.streamline_count = 0
         self.heatmap_rgb: np.ndarray | None = None
+        self._heatmap_key = None  # (nx, ny, h) of the heat map on screen
         self.message: tuple[str, str] = ("info", "")
 
         self._build_gui()
@@ -239,6 +244,7 @@ class LabScene:
         def _(event) -> None:
             with self._lock:
                 if self._field is not None:
+                    self._ensure_height()
                     self._height = cm.normalise(self._potential_filled, self.scale_dropdown.value)
                     self._draw_heatmap(self._field)
                     self._surface_stale = True
@@ -308,12 +314,14 @@ class LabScene:
             self._world = (W, H)
             L = self._L
             scene = self.server.scene
-            corners = np.array([[0, 0], [W, 0], [W, H], [0, H]], float)
-            seg = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1)
-            seg3 = np.concatenate([seg, np.full((4, 2, 1), 0.002 * L)], axis=2)
-            scene.add_line_segments(
-                "/layout/outline", seg3, np.full((4, 2, 3), 30, np.uint8), thickness=4.0, thickness_units="screen"
-            )
+            if self._outline_key != (W, H) or self._node("/layout/outline") is None:  # only when the world changed
+                corners = np.array([[0, 0], [W, 0], [W, H], [0, H]], float)
+                seg = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1)
+                seg3 = np.concatenate([seg, np.full((4, 2, 1), 0.002 * L)], axis=2)
+                scene.add_line_segments(
+                    "/layout/outline", seg3, np.full((4, 2, 3), 30, np.uint8), thickness=4.0, thickness_units="screen"
+                )
+                self._outline_key = (W, H)
             self._draw_obstacles()
             r = 0.018 * L
             for key, color in (("start", (40, 200, 60)), ("goal", (220, 40, 40))):
@@ -349,6 +357,8 @@ class LabScene:
         return polys
 
     def _draw_obstacles(self) -> None:
+        """The obstacle mesh and outlines; re-sent only when an obstacle or the prism height
+        changed (a start/goal drag re-draws nothing here), each prism built once (cached)."""
         scene = self.server.scene
         polys = self._obstacle_polygons()
         top = self._obstacle_height()
@@ -356,8 +366,15 @@ class LabScene:
             for name in ("/layout/obstacles", "/layout/obstacle_edges"):
                 if self._node(name) is not None:
                     self._node(name).visible = False
+            self._obstacles_key = None
             return
-        v, f = meshing.merge_meshes([meshing.extrude(p, top) for p in polys])
+        keys = [(p.shape, p.tobytes(), top) for p in polys]
+        if keys == self._obstacles_key and self._node("/layout/obstacles") is not None:
+            return
+        prisms = {k: self._prisms.get(k) or meshing.extrude(p, top) for k, p in zip(keys, polys)}
+        self._prisms = prisms  # only the current obstacles' prisms are kept
+        self._obstacles_key = keys
+        v, f = meshing.merge_meshes([prisms[k] for k in keys])
         scene.add_mesh_simple(
             "/layout/obstacles", v, f, color=(70, 72, 84), flat_shading=True, side="double",
             cast_shadow=False, receive_shadow=False,
@@ -417,25 +434,48 @@ class LabScene:
             self._grid = (nx, ny, h)
             self._draw_arrows(field)  # first: an edit's new arrows are what the user waits for
             self._draw_heatmap(field)
-        filled = fill_nan_nearest(np.where(free, pot, np.nan))  # off the lock: pushes go on meanwhile
+            self._surface_stale = True
+            eager = self._mode == "3d" or bool(self._runs)
+            if not eager:  # 2D, no runs: nothing reads the heights now; _ensure_height fills them on first use
+                self._filled_for, self._potential_filled, self._height = None, None, None
+        if eager:
+            filled = fill_nan_nearest(np.where(free, pot, np.nan))  # off the lock: pushes go on meanwhile
         with self._lock:
             if self._field is not field:
                 return  # a newer field arrived meanwhile; it draws the rest
-            self._potential_filled = filled
-            self._height = cm.normalise(filled, self.scale_dropdown.value)
-            self._surface_stale = True
+            if eager:
+                self._potential_filled, self._filled_for = filled, field
+                self._height = cm.normalise(filled, self.scale_dropdown.value)
             if self._mode == "3d":
                 self._draw_surface()
             self._restyle_all()  # energy (K V) and the heights depend on the field
         if self.streamlines_check.value:
             self._start_streamlines()
 
+    def _ensure_height(self) -> None:
+        """Fill ``_potential_filled`` (NaN-free V) and ``_height`` (normalised) for the current
+        field if :meth:`set_field` left them for later (2D view, no runs)."""
+        with self._lock:
+            field = self._field
+            if field is None or self._filled_for is field:
+                return
+            pot = np.asarray(field.potential, dtype=float)
+            free = np.asarray(getattr(field, "free", np.isfinite(pot)), dtype=bool)
+            self._potential_filled = fill_nan_nearest(np.where(free, pot, np.nan))
+            self._height = cm.normalise(self._potential_filled, self.scale_dropdown.value)
+            self._filled_for = field
+
     def _draw_heatmap(self, field) -> None:
         nx, ny, h = self._grid
         pot = np.asarray(field.potential, dtype=float)
         free = np.asarray(getattr(field, "free", np.isfinite(pot)), dtype=bool)
         rgb = cm.heatmap_rgb(pot, free, self.scale_dropdown.value)
+        key = (nx, ny, h)
+        if (self._heatmap_key == key and self.heatmap_rgb is not None and np.array_equal(rgb, self.heatmap_rgb)
+                and self._node("/field/heatmap") is not None):
+            return  # the same picture is on screen already: no re-encoding, nothing sent
         self.heatmap_rgb = rgb
+        self._heatmap_key = key
         # PNG is exact but costs ~1 ms per 1000 cells to encode; above 128^2 JPEG (2 ms at 256^2)
         small = nx * ny <= PNG_MAX_CELLS
         self.server.scene.add_image(
@@ -473,6 +513,7 @@ class LabScene:
         return float(self.surface_slider.value) * self._L
 
     def _draw_surface(self) -> None:
+        self._ensure_height()
         if self._height is None:
             return
         self._surface_stale = False
@@ -625,6 +666,8 @@ class LabScene:
 
     def _z_at(self, pts: np.ndarray, offset: float) -> np.ndarray:
         """Heights (N,) [m] of world points (N, 2): on the surface in 3D, ``offset`` above z=0 in 2D."""
+        if self._mode == "3d":
+            self._ensure_height()
         if self._mode == "3d" and self._height is not None:
             return bilinear(self._height, pts, self._grid[2]) * self._lift() + offset
         return np.full(len(pts), offset)
@@ -864,6 +907,7 @@ class LabScene:
         self._derive(run)
 
     def _derive(self, run: RunTrace) -> None:
+        self._ensure_height()
         pot, h = self._potential_filled, (self._grid[2] if self._grid else 1.0)
         run.derive(self._z_at, None if pot is None else (lambda p: bilinear(pot, p, h)), self._L)
 

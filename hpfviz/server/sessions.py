@@ -125,13 +125,16 @@ class _Cancelled(Exception):
 class Session:
     """One user's lab: scenario (validated), field (solved off the event loop), runs, scene."""
 
-    def __init__(self, sid: str, scenario, manager: SessionManager):
+    def __init__(self, sid: str, scenario, manager: SessionManager, blocked: np.ndarray | None = None):
         self.id = sid
         self.manager = manager
         self.settings: ServerSettings = manager.settings
         self.lock = threading.RLock()
         self.cond = threading.Condition(self.lock)
         self.scenario = scenario
+        # (scenario, its occupancy) once validate_scenario passed it: the solve of that very
+        # scenario skips a second layout check and rasterisation (None: solve_field checks)
+        self._checked: tuple[Any, np.ndarray] | None = (scenario, blocked) if blocked is not None else None
         self.revision = 0
         self.field = None
         self.field_revision = -1
@@ -181,8 +184,9 @@ class Session:
             log.exception("scene.%s failed in session %s", method, self.id)
 
     # -- edits ------------------------------------------------------------------------
-    def validate(self, candidate) -> None:
-        """Raise (pydantic ValidationError / UserError) unless ``candidate`` may replace the layout.
+    def validate(self, candidate) -> np.ndarray:
+        """Raise (pydantic ValidationError / UserError) unless ``candidate`` may replace the layout;
+        returns its occupancy ``(ny, nx)`` bool (rasterised for the check, reused by the solve).
 
         A ``map`` may only name a file uploaded to this session (``POST .../map``) or the map
         the session already uses: the API never reads other files of the server."""
@@ -194,7 +198,7 @@ class Session:
             uploaded = self._upload_dir is not None and path.is_relative_to(self._upload_dir.resolve())
             if not (same or uploaded):
                 raise UserError("map.path: only a map uploaded to this session (POST /api/sessions/{id}/map) may be used")
-        validate_scenario(candidate, self.settings)
+        return validate_scenario(candidate, self.settings)
 
     def upload_dir(self) -> Path:
         """This session's private folder for uploaded maps (removed when the session closes)."""
@@ -208,11 +212,12 @@ class Session:
         """Validate ``candidate`` and make it the session's scenario; returns the new revision.
 
         On any validation error the exception propagates and the current layout is kept."""
-        self.validate(candidate)
+        blocked = self.validate(candidate)
         with self.lock:
             if self.closed:
                 raise SessionNotFound(self.id)
             self.scenario = candidate
+            self._checked = (candidate, blocked)
             self.revision += 1
             rev = self.revision
         self.cancel_runs()
@@ -256,6 +261,8 @@ class Session:
                     if self.closed:
                         return
                     rev, scenario, warm = self.revision, self.scenario, self.field
+                    checked = self._checked
+                blocked = checked[1] if checked is not None and checked[0] is scenario else None
                 self.events.publish("solving", revision=rev)
                 t0 = time.perf_counter()
                 last = [t0]
@@ -269,7 +276,7 @@ class Session:
 
                 try:
                     field, error = engine.solve(scenario, warm=warm, method=self.settings.solve_method,
-                                                progress=progress), None
+                                                progress=progress, blocked=blocked), None
                 except Exception as exc:
                     field, error = None, engine.error_message(exc)
                     if not isinstance(exc, (UserError, ValueError)):
@@ -542,8 +549,9 @@ class SessionManager:
         self._reaper: threading.Thread | None = None
 
     # -- sessions ---------------------------------------------------------------------
-    def create(self, scenario) -> Session:
-        """A new session on ``scenario`` (already validated); its viser server starts here."""
+    def create(self, scenario, blocked: np.ndarray | None = None) -> Session:
+        """A new session on ``scenario`` (already validated; ``blocked``: the occupancy the
+        validation computed, if any); its viser server starts here."""
         self.reap_idle()
         with self._lock:
             if len(self._sessions) >= self.settings.max_sessions:
@@ -554,7 +562,7 @@ class SessionManager:
             if ref is not None:  # the server's own scenario (CLI --scenario) may use its map
                 allow_map_path(ref.path)
             sid = secrets.token_urlsafe(9)
-            session = Session(sid, scenario, self)
+            session = Session(sid, scenario, self, blocked=blocked)
             self._sessions[sid] = session  # reserve the slot before the (slower) viser start
         try:
             if self.settings.viser:
@@ -571,8 +579,7 @@ class SessionManager:
 
     def create_checked(self, scenario) -> Session:
         """:meth:`create` after validating ``scenario`` (caps, start/goal free and connected)."""
-        validate_scenario(scenario, self.settings)
-        return self.create(scenario)
+        return self.create(scenario, blocked=validate_scenario(scenario, self.settings))
 
     def _start_viser(self, session: Session) -> None:
         import viser
@@ -730,16 +737,20 @@ def check_map_path(path: str) -> None:
         raise ValueError("only a map uploaded to this session (POST /api/sessions/{id}/map) may be used")
 
 
-def validate_scenario(scenario, settings: ServerSettings) -> None:
+def validate_scenario(scenario, settings: ServerSettings) -> np.ndarray:
     """The server's checks on a scenario before it is used: the interactive grid cap, then
-    :meth:`Scenario.check_layout` (start/goal outside obstacles, goal reachable)."""
+    :meth:`Scenario.check_layout` (start/goal outside obstacles, goal reachable).  Returns the
+    occupancy ``(ny, nx)`` bool it rasterised, so the solve of this scenario need not redo it
+    (``solve_field(scenario, checked=True, blocked=...)``)."""
     grid = scenario.grid()
     if grid.nx * grid.ny > settings.max_cells:
         raise UserError(
             f"world: grid {grid.nx}x{grid.ny} = {grid.nx * grid.ny} cells exceeds this server's cap of "
             f"{settings.max_cells} cells (raise world.resolution)"
         )
-    scenario.check_layout()
+    blocked = scenario.occupancy()
+    scenario.check_layout(blocked=blocked)
+    return blocked
 
 
 def port_free(host: str, port: int) -> bool:

@@ -6,12 +6,21 @@ Runs the real app in-process (TestClient, real per-session ViserServer and LabSc
 move it PUTs the obstacle and times until ``LabScene.set_field`` has returned for that revision
 (the arrows node holds the new field).  Baseline measured in the same run: a cold
 ``solve_field`` of the same layout (no warm start).  Target (issue 5): <= 150 ms at 256^2.
+
+It also prints where the time outside the solver goes (medians per move, on the critical path):
+the PUT (HTTP, pydantic, the handler; of which ``Session.validate``: grid cap + layout check),
+what ``engine.solve`` spends outside ``field.info.solve_s`` (rasterising / re-checking), and the
+scene (``set_layout``, ``set_field``).  ``--profile`` adds cProfile tables of the PUT handler's
+thread and of the solve job's thread (solver internals included, so read them for the rest).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
+import io
 import os
+import pstats
 import platform
 import statistics
 import threading
@@ -40,6 +49,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=256, help="grid side (cells), cell 0.05 m")
     ap.add_argument("--moves", type=int, default=12)
     ap.add_argument("--method", default=None, help="field solver of the session (default: the engine's)")
+    ap.add_argument("--profile", action="store_true", help="print cProfile tables of the edit path")
     args = ap.parse_args()
 
     import numpy as np
@@ -48,6 +58,8 @@ def main() -> None:
 
     from hpfviz.field import solve_field
     from hpfviz.scenario import Scenario
+    from hpfviz.server import engine as server_engine
+    from hpfviz.server import sessions as server_sessions
     from hpfviz.server.app import create_app
     from hpfviz.server.scene import LabScene
     from hpfviz.server.settings import ServerSettings
@@ -56,11 +68,58 @@ def main() -> None:
     drawn: dict[int, float] = {}
     cond = threading.Condition()
     scenes = []
+    phase: dict[str, list[float]] = {}  # phase name -> durations [s] of the timed moves
+    timing = threading.Event()  # set while the timed moves run
+    profiles: dict[str, cProfile.Profile] = {}
+
+    def note(name: str, dt: float) -> None:
+        if timing.is_set():
+            phase.setdefault(name, []).append(dt)
+
+    stamps: dict[str, float] = {}  # first entry time of each timed phase in the current move
+
+    def timed(name: str, fn, profile_key: str | None = None):
+        def wrapper(*a, **kw):
+            prof = profiles.get(profile_key) if (args.profile and timing.is_set() and profile_key) else None
+            if prof is not None:
+                prof.enable()
+            t0 = time.perf_counter()
+            stamps.setdefault(name, t0)
+            try:
+                return fn(*a, **kw)
+            finally:
+                note(name, time.perf_counter() - t0)
+                if prof is not None:
+                    prof.disable()
+        return wrapper
+
+    if args.profile:
+        for key in ("PUT: event loop (HTTP, body + response models)", "PUT: handler thread",
+                    "solve job: engine.solve", "solve job: scene"):
+            profiles[key] = cProfile.Profile()
+    from hpfviz.server.routes import sessions as session_routes
+
+    session_routes._edit_obstacles = timed("PUT handler", session_routes._edit_obstacles, "PUT: handler thread")
+    server_sessions.Session.validate = timed("validate", server_sessions.Session.validate)
+    real_solve = server_engine.solve
+
+    engine_wall: list[float] = [0.0]
+
+    def solve_outside(*a, **kw):
+        t0 = time.perf_counter()
+        f = real_solve(*a, **kw)
+        engine_wall.append(time.perf_counter() - t0)
+        note("engine.solve outside solve_s", engine_wall[-1] - f.info.solve_s)
+        return f
+
+    server_engine.solve = timed("engine.solve", solve_outside, "solve job: engine.solve")
 
     class TimedScene(LabScene):
+        set_layout = timed("scene.set_layout", LabScene.set_layout, "solve job: scene")
+
         def set_field(self, field, scenario):
             t0 = time.perf_counter()
-            super().set_field(field, scenario)
+            timed("scene.set_field", super().set_field, "solve job: scene")(field, scenario)
             with cond:
                 done[id(field)] = time.perf_counter()
                 drawn[id(field)] = done[id(field)] - t0
@@ -77,7 +136,26 @@ def main() -> None:
     settings = ServerSettings(solve_method=args.method)
     print(f"grid {args.n}x{args.n}, solver {args.method or 'engine default'}, debounce {settings.debounce_s * 1e3:.0f} ms, max_arrows {settings.max_arrows}")
 
-    with TestClient(create_app(settings, scene_factory=factory)) as c:
+    app = create_app(settings, scene_factory=factory)
+
+    class ProfileLoop:  # ASGI middleware: profiles the event loop thread's share of each PUT
+        def __init__(self, inner):
+            self.inner = inner
+
+        async def __call__(self, scope, receive, send):
+            prof = profiles.get("PUT: event loop (HTTP, body + response models)")
+            on = prof is not None and timing.is_set() and scope.get("method") == "PUT"
+            if on:
+                prof.enable()
+            try:
+                await self.inner(scope, receive, send)
+            finally:
+                if on:
+                    prof.disable()
+
+    app.add_middleware(ProfileLoop)
+
+    with TestClient(app) as c:
         sid = c.post("/api/sessions", json={"scenario": sc}).json()["id"]
         first = c.post(f"/api/sessions/{sid}/solve").json()
         session = c.app.state.manager.get(sid)
@@ -93,10 +171,13 @@ def main() -> None:
 
         lat, solve_s, draw_s = [], [], []
         box = dict(sc["obstacles"][3])
+        timing.set()
         for k in range(args.moves):
             box["x"] = round(sc["obstacles"][3]["x"] + 0.05 * (k % 4 + 1), 4)
+            stamps.clear()
             t0 = time.perf_counter()
             r = c.put(f"/api/sessions/{sid}/obstacles/3", json=box)
+            note("PUT (client side)", time.perf_counter() - t0)
             assert r.status_code == 200, r.text
             rev = r.json()["revision"]
             with cond:
@@ -110,6 +191,13 @@ def main() -> None:
             lat.append(t1 - t0)
             solve_s.append(f.info.solve_s)
             draw_s.append(drawn[id(f)])
+            note("non-solve (latency - solve_s)", t1 - t0 - f.info.solve_s)
+            st = stamps
+            if {"PUT handler", "engine.solve", "scene.set_field"} <= set(st):
+                note("path: client -> PUT handler", st["PUT handler"] - t0)
+                note("path: handler -> solve starts", st["engine.solve"] - st["PUT handler"])
+                note("path: solve ends -> set_field", st["scene.set_field"] - st["engine.solve"] - engine_wall[-1])
+        timing.clear()
         print(f"first (cold) solve in the app: {first['field']['solve_s'] * 1e3:.0f} ms ({first['field']['solver']})")
         print(f"cold solve_field baseline     : {cold_s * 1e3:.1f} ms (best of 3)")
         med = statistics.median(lat)
@@ -121,6 +209,19 @@ def main() -> None:
               "(heat map, arrows, surface; the rest is HTTP, validation, check_layout)")
         print(f"ratio edit latency / cold solve: {med / cold_s:.2f}")
         print(f"target 150 ms: {'met' if med <= 0.150 else 'NOT met'}")
+        print("time outside the solver (per move; the PUT reply and the solve job overlap; 'path:' rows are the "
+              "critical path, their means add up to the non-solve mean with solve_s and set_field):")
+        for name in ("non-solve (latency - solve_s)", "PUT (client side)", "PUT handler", "validate",
+                     "engine.solve outside solve_s", "scene.set_layout", "scene.set_field",
+                     "path: client -> PUT handler", "path: handler -> solve starts", "path: solve ends -> set_field"):
+            xs = phase.get(name, [])
+            if xs:
+                print(f"  {name:<32}: median {statistics.median(xs) * 1e3:7.1f} ms, mean {statistics.fmean(xs) * 1e3:7.1f} ms")
+        for key, prof in profiles.items():
+            out = io.StringIO()
+            pstats.Stats(prof, stream=out).sort_stats("cumulative").print_stats(28)
+            print(f"--- cProfile, {key}, {args.moves} moves (cumulative) ---")
+            print("\n".join(line for line in out.getvalue().splitlines()[6:] if line.strip()))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,12 @@ a multigrid that knows the grid needs a few dozen):
   red->black and post-smoothing black->red, so the V-cycle is a symmetric preconditioner.
 * **Coarse-grid correction** scaled by ``ALPHA`` (over-correction: the Galerkin operator of
   piecewise-constant aggregation is about twice too stiff, Braess 1995 / Notay's AGMG).
-* **Coarsest level** (<= ``COARSEST`` cells) solved exactly by a sparse LU.
+* **Below the grid levels** (coarsening stops at ``COARSEST`` cells, or where 2x2 blocks
+  would leak across thin walls): an exact solve -- dense Cholesky up to a few hundred
+  unknowns, sparse LU up to ``MAX_COARSE_LU`` -- or, above that, the leak-free graph
+  aggregation of :mod:`hpfviz.field.gmg_graph` (blocks split into their connected parts).
+* **Fine level** of the eq. 1 problems in checkerboard-packed float32 with one-byte stencil
+  codes (:mod:`hpfviz.field.gmg_fine`): the sweeps are memory bound, this reads a third.
 * **Krylov**: preconditioned CG on the stencil, stopped on |b - A v| / |b| <= tol.
 
 The unknown layout is the ``(ny, nx)`` grid itself (non-unknown cells hold 0).
@@ -25,6 +30,7 @@ import time
 from functools import cached_property
 
 import numpy as np
+import scipy.sparse as sp
 
 try:  # numba makes one stencil sweep ~6x cheaper than numpy (NOTES §1b: 0.65 vs 3.7 ms at 1024²)
     from numba import njit
@@ -32,9 +38,9 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
     njit = None
 
 ALPHA = 1.8
-COARSEST = 4096
-MAX_COARSE_LU = 120_000  # largest level solved by LU when coarsening would leak across walls
-LEAK_TOL = 0.002  # fraction of leaky blocks tolerated in a coarsening step
+COARSEST = 4096  # grid coarsening stops at this many unknowns
+MAX_COARSE_LU = 30_000  # last grid level solved by sparse LU up to this size, by graph levels above
+LEAK_TOL = 0.002  # fraction of leaky blocks tolerated in a grid coarsening step
 NU = 2  # pre- and post-smoothing sweeps (each a red + a black half sweep)
 
 
@@ -134,6 +140,30 @@ def _prolong_add(vp, ep, m, alpha):
         for i in range(nx):
             if m[j, i]:
                 vp[j + 1, i + 1] += alpha * ep[j // 2 + 1, i // 2 + 1]
+
+
+@_jit
+def _residual_to_graph(vp, b, cx, cy, diag, agg, rc):
+    """rc[agg[j, i]] += (b - A v)[j, i] over the unknowns (agg >= 0)."""
+    ny, nx = b.shape
+    rc[:] = 0.0
+    for j in range(ny):
+        for i in range(nx):
+            a = agg[j, i]
+            if a >= 0:
+                rc[a] += (b[j, i] - diag[j, i] * vp[j + 1, i + 1] + cx[j, i] * vp[j + 1, i]
+                          + cx[j, i + 1] * vp[j + 1, i + 2] + cy[j, i] * vp[j, i + 1]
+                          + cy[j + 1, i] * vp[j + 2, i + 1])
+
+
+@_jit
+def _prolong_from_graph(vp, e, agg, alpha):
+    ny, nx = agg.shape
+    for j in range(ny):
+        for i in range(nx):
+            a = agg[j, i]
+            if a >= 0:
+                vp[j + 1, i + 1] += alpha * e[a]
 
 
 class Level:
@@ -238,20 +268,16 @@ class GMG:
         self.levels = [fine]
         while self.levels[-1].m.sum() > COARSEST and min(self.levels[-1].shape) > 2:
             lv = self.levels[-1]
-            # stop coarsening where aggregates would leak across walls (thin maze walls at the
-            # coarse scale): a leaky coarse problem is a poor preconditioner (10x iterations);
-            # the exact coarse solve is affordable up to MAX_COARSE_LU cells
-            if lv.m.sum() <= MAX_COARSE_LU and lv.leaky_blocks() > LEAK_TOL * lv.m.sum() / 4:
+            # stop the grid coarsening where 2x2 blocks would leak across walls (thin maze walls
+            # at the coarse scale): a leaky coarse problem is a poor preconditioner (10x
+            # iterations); below it the leak-free graph aggregation of gmg_graph takes over
+            if lv.leaky_blocks() > LEAK_TOL * lv.m.sum() / 4:
                 break
             self.levels.append(lv.coarsen())
-        from .solvers import spd_lu
-
-        A, idx = self.levels[-1].matrix()
-        self.coarse_idx = idx
-        self.coarse_lu = spd_lu(A) if A.shape[0] else None
         self.alpha = alpha
         self.nu = nu
         self._buffers: dict = {}
+        self._coarse_setup()
         # the fine level in packed float32 byte-code form when its stencil allows (eq. 1 problems)
         self.fine = None
         if packed and len(self.levels) > 1:
@@ -259,6 +285,41 @@ class GMG:
 
             if unit_stencil(fine.m, fine.cx, fine.cy, fine.dg):
                 self.fine = PackedFine(fine.m, fine.cx, fine.cy, fine.dg)
+
+    def _coarse_setup(self) -> None:
+        """Below the last grid level: a dense Cholesky solve when it is small, else the graph
+        levels of :mod:`hpfviz.field.gmg_graph` (aggregates = connected parts of its 2x2 blocks)."""
+        import scipy.linalg as sl
+
+        from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
+
+        last = self.levels[-1]
+        A, idx = last.matrix()
+        A = A.tocsr()
+        self.graph = self.chol = self.lu = self.agg2d = None
+        n = A.shape[0]
+        if n == 0:
+            return
+        if n <= DENSE_MAX:
+            self.chol = sl.cho_factor(A.toarray(), lower=True, check_finite=False)
+            return
+        if n <= MAX_COARSE_LU:  # exact: the fewest iterations (graph levels cost ~3 more here)
+            from .solvers import spd_lu
+
+            self.lu = spd_lu(A.tocsc())
+            return
+        jj, ii = np.nonzero(last.m)  # row-major, the order of idx
+        agg, cpos = aggregate(A, np.stack([jj, ii], axis=1))
+        P = sp.csr_matrix((np.ones(n), (np.arange(n), agg)), shape=(n, int(agg.max()) + 1))
+        self.graph = GraphHierarchy((P.T @ A @ P).tocsr(), cpos, self.alpha, self.nu)
+        agg2d = np.full(last.shape, -1, dtype=np.int64)
+        agg2d[last.m] = agg
+        self.agg2d = agg2d
+
+    @property
+    def sizes(self) -> list[int]:
+        """Unknowns per level: grid levels, then graph levels."""
+        return [int(lv.m.sum()) for lv in self.levels] + (self.graph.sizes if self.graph is not None else [])
 
     def _buffer(self, key, shape) -> np.ndarray:
         """A zeroed work array of ``shape``, allocated once per key (no fresh pages per cycle)."""
@@ -274,16 +335,26 @@ class GMG:
         lv = self.levels[k]
         ny, nx = lv.shape
         vp = self._buffer(("vp", k), (ny + 2, nx + 2))  # reused: each result is consumed before the next cycle
-        if k == len(self.levels) - 1:
-            if self.coarse_lu is not None:
-                vp[1:-1, 1:-1][lv.m] = self.coarse_lu.solve(b[lv.m])
+        last = k == len(self.levels) - 1
+        if last and self.graph is None:
+            if self.lu is not None:
+                vp[1:-1, 1:-1][lv.m] = self.lu.solve(b[lv.m])
+            elif self.chol is not None:
+                import scipy.linalg as sl
+
+                vp[1:-1, 1:-1][lv.m] = sl.cho_solve(self.chol, b[lv.m], check_finite=False)
             return vp
         for _ in range(self.nu):
             _rb_sweep(vp, b, lv.cx32, lv.cy32, lv.invd32, 0)
-        rc = self._buffer(("rc", k), self.levels[k + 1].shape)
-        _residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc)
-        ep = self.vcycle(rc, k + 1)
-        _prolong_add(vp, ep, lv.m, self.alpha)
+        if last:
+            rc = self.graph._work[0][1]
+            _residual_to_graph(vp, b, lv.cx, lv.cy, lv.diag, self.agg2d, rc)
+            _prolong_from_graph(vp, self.graph.cycle(rc), self.agg2d, self.alpha)
+        else:
+            rc = self._buffer(("rc", k), self.levels[k + 1].shape)
+            _residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc)
+            ep = self.vcycle(rc, k + 1)
+            _prolong_add(vp, ep, lv.m, self.alpha)
         for _ in range(self.nu):
             _rb_sweep(vp, b, lv.cx32, lv.cy32, lv.invd32, 1)
         return vp

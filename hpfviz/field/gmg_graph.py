@@ -1,0 +1,168 @@
+"""Coarse levels of :mod:`hpfviz.field.gmg` as sparse graphs: leak-free aggregation.
+
+Below some scale the 2x2 blocks of a layout straddle its walls: a block whose unknown cells
+are not connected inside the block would, as one coarse unknown, join the two sides of a wall
+(a "leak": the coarse problem then short-circuits the maze and PCG needs 10x the iterations).
+Here each block is split into its connected parts instead: an aggregate is a connected
+component of the unknowns of one block, where two unknowns are connected when the operator
+couples them (Notay's plain aggregation restricted to geometric blocks).  The Galerkin operator
+``P^T A P`` of the piecewise-constant prolongation ``P`` is formed with scipy.sparse; coarsening
+repeats on it (block of an aggregate: its parent block), down to a few hundred unknowns that
+are solved exactly by a dense Cholesky factor.
+
+Smoother: symmetric Gauss-Seidel on CSR (forward before the coarse correction, backward after),
+so the V-cycle stays a symmetric preconditioner.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from .gmg import _jit
+
+DENSE_MAX = 400  # unknowns solved by a dense Cholesky factor
+MIN_RATIO = 1.6
+GAMMA = 2  # stop coarsening when a step shrinks the problem less than this
+
+
+@_jit
+def _gs(indptr, indices, off, invd, x, b, forward):
+    """Gauss-Seidel sweep on ``off`` (the operator without its diagonal) in place."""
+    n = x.shape[0]
+    for t in range(n):
+        i = t if forward else n - 1 - t
+        s = b[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            s -= off[p] * x[indices[p]]
+        x[i] = s * invd[i]
+
+
+@_jit
+def _residual_aggregate(indptr, indices, off, diag, x, b, agg, rc):
+    """``rc[agg[i]] += (b - A x)_i``."""
+    rc[:] = 0.0
+    for i in range(x.shape[0]):
+        s = b[i] - diag[i] * x[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            s -= off[p] * x[indices[p]]
+        rc[agg[i]] += s
+
+
+@_jit
+def _residual_full(indptr, indices, off, diag, x, b, r):
+    for i in range(x.shape[0]):
+        s = b[i] - diag[i] * x[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            s -= off[p] * x[indices[p]]
+        r[i] = s
+
+
+@_jit
+def _prolong(x, e, agg, alpha):
+    for i in range(x.shape[0]):
+        x[i] += alpha * e[agg[i]]
+
+
+def aggregate(A: sp.csr_matrix, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Aggregates of the unknowns of ``A`` at block positions ``pos (n, 2)`` (row, col at this
+    level's scale): connected components of each parent block ``pos // 2``.  Returns
+    ``(agg (n,) int, coarse positions (nc, 2))``."""
+    parent = pos // 2
+    key = parent[:, 0].astype(np.int64) * (int(parent[:, 1].max(initial=0)) + 1) + parent[:, 1]
+    C = A.tocoo()
+    keep = (C.row != C.col) & (key[C.row] == key[C.col]) & (C.data != 0)
+    n = A.shape[0]
+    G = sp.csr_matrix((np.ones(int(keep.sum())), (C.row[keep], C.col[keep])), shape=(n, n))
+    nc, agg = connected_components(G, directed=False)
+    cpos = np.zeros((nc, 2), dtype=np.int64)
+    cpos[agg] = parent
+    return agg.astype(np.int64), cpos
+
+
+class GraphLevel:
+    """A coarse level: CSR operator split into diagonal and off-diagonal parts."""
+
+    def __init__(self, A: sp.csr_matrix, pos: np.ndarray):
+        A = sp.csr_matrix(A)
+        A.sort_indices()
+        self.n = A.shape[0]
+        self.pos = pos
+        self.diag = np.ascontiguousarray(A.diagonal())
+        self.invd = 1.0 / self.diag
+        off = A - sp.diags(self.diag)
+        off = sp.csr_matrix(off)
+        off.eliminate_zeros()
+        self.indptr, self.indices, self.off = off.indptr, off.indices, np.ascontiguousarray(off.data)
+        self.A = A
+        self.agg: np.ndarray | None = None  # aggregate of each unknown in the next level
+
+    def coarsen(self) -> GraphLevel:
+        agg, cpos = aggregate(self.A, self.pos)
+        self.agg = agg
+        P = sp.csr_matrix((np.ones(self.n), (np.arange(self.n), agg)), shape=(self.n, int(agg.max()) + 1))
+        return GraphLevel((P.T @ self.A @ P).tocsr(), cpos)
+
+
+class GraphHierarchy:
+    """Graph levels from a first operator down to a dense exact solve."""
+
+    def __init__(self, A: sp.csr_matrix, pos: np.ndarray, alpha: float, nu: int):
+        import scipy.linalg as sl
+
+        self.levels = [GraphLevel(A, pos)]
+        while self.levels[-1].n > DENSE_MAX:
+            nxt = self.levels[-1].coarsen()
+            if nxt.n * MIN_RATIO > self.levels[-1].n:  # not shrinking (blocks all split): stop
+                self.levels[-1].agg = None
+                break
+            self.levels.append(nxt)
+        last = self.levels[-1]
+        self.chol = sl.cho_factor(last.A.toarray(), lower=True, check_finite=False) if last.n else None
+        self.alpha = alpha
+        self.nu = nu
+        self._work = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
+        self._acc = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
+        self.gamma = GAMMA
+
+    def solve(self, b: np.ndarray, k: int = 0) -> np.ndarray:
+        """One symmetric V-cycle on graph level ``k`` for ``b`` (exact on the last level).
+        Returns a work array, valid until the next call on this level."""
+        import scipy.linalg as sl
+
+        lv = self.levels[k]
+        x, rc_unused = self._work[k]
+        if k == len(self.levels) - 1:
+            if self.chol is not None:
+                x[:] = sl.cho_solve(self.chol, b, check_finite=False)
+            return x
+        x.fill(0.0)
+        for _ in range(self.nu):
+            _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, True)
+        rc = self._work[k + 1][1]
+        _residual_aggregate(lv.indptr, lv.indices, lv.off, lv.diag, x, b, lv.agg, rc)
+        e = self.cycle(rc, k + 1)
+        _prolong(x, e, lv.agg, self.alpha)
+        for _ in range(self.nu):
+            _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, False)
+        return x
+
+    def cycle(self, b: np.ndarray, k: int = 0) -> np.ndarray:
+        """The coarse correction at graph level ``k``: ``GAMMA`` cycles (a W-cycle for 2: plain
+        aggregation loses accuracy level by level, the second cycle wins it back; the graph
+        levels are small, so it is cheap).  Returns a work array of this level."""
+        e = self.solve(b, k)
+        if self.gamma < 2 or k == len(self.levels) - 1:
+            return e
+        lv = self.levels[k]
+        acc, r = self._acc[k]
+        acc[:] = e
+        for _ in range(self.gamma - 1):
+            _residual_full(lv.indptr, lv.indices, lv.off, lv.diag, acc, b, r)
+            acc += self.solve(r, k)
+        return acc
+
+    @property
+    def sizes(self) -> list[int]:
+        return [lv.n for lv in self.levels]

@@ -63,6 +63,52 @@ def solve(scenario, warm=None, method: str | None = None, progress=None, blocked
     return solve_field(scenario, **options)
 
 
+class SampledField:
+    """The analytic field a scenario's runs use (the paper's road, :func:`hpfviz.field.analytic.field_for`),
+    sampled on the grid of the session's solved field, in the shape the scene and the page's
+    preview draw (:class:`hpfviz.field.Field`'s ``grid``, ``potential (ny, nx)``, ``descent
+    (ny, nx, 2)`` [1/m], ``free``/``blocked`` (ny, nx), ``guidance``, ``trace``).
+
+    A time-varying centre line (paper Fig. 20) is drawn as it is at ``t`` = 0 s.  ``guidance``
+    and ``trace`` are the analytic field's own (exact), the arrays are its values at the cell
+    centres; blocked cells (obstacles, map) stay NaN / 0 so the picture still shows walls."""
+
+    def __init__(self, source, grid_field, t: float = 0.0):
+        self.source = source
+        self.t = float(t)
+        self.grid = grid_field.grid
+        self.blocked = np.asarray(grid_field.blocked, dtype=bool)
+        self.free = ~self.blocked
+        self.start, self.goal = grid_field.start, grid_field.goal
+        xs, ys = self.grid.centers()
+        X, Y = np.meshgrid(xs, ys)
+        pts = np.column_stack([X.ravel(), Y.ravel()])
+        shape = self.grid.shape
+        V = np.asarray(source.potential_at(pts, t=self.t), dtype=float).reshape(shape)
+        g = np.asarray(source.guidance(pts, t=self.t), dtype=float).reshape(*shape, 2)
+        self.potential = np.where(self.free, V, np.nan)
+        self.descent = np.where(self.free[..., None], g, 0.0)
+
+    def guidance(self, points, t=None, unit: bool = False) -> np.ndarray:
+        return self.source.guidance(points, self.t if t is None else t, unit=unit)
+
+    def trace(self, start=None, **_) -> np.ndarray:
+        """The analytic streamline from ``start`` to the world's right edge, (M, 2) [m]."""
+        start = self.start if start is None else start
+        length = max(0.0, self.grid.width - float(start[0]))
+        return self.source.trace(start, length=length, n=max(2, int(length / self.grid.resolution) + 1), t=self.t)
+
+
+def display_field(scenario, field):
+    """What the scene and the preview should draw for ``scenario``: the grid ``field`` itself, or
+    for a scenario with an analytic field (the runs use that one, :func:`run_streaming`) that
+    field sampled on ``field``'s grid (:class:`SampledField`)."""
+    from ..field.analytic import field_for
+
+    source = field_for(scenario)
+    return field if source is None or field is None else SampledField(source, field)
+
+
 def field_json(field) -> dict[str, Any]:
     """``Field.to_json()`` (grid, solver, timing, flatness), JSON-safe."""
     return jsonable(field.to_json())

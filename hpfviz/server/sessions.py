@@ -137,6 +137,7 @@ class Session:
         self._checked: tuple[Any, np.ndarray] | None = (scenario, blocked) if blocked is not None else None
         self.revision = 0
         self.field = None
+        self.shown_field = None  # what the scene and the preview draw: ``field``, or a road's own field sampled
         self.field_revision = -1
         self.field_error: str | None = None
         self._solving = False
@@ -282,18 +283,19 @@ class Session:
                     if not isinstance(exc, (UserError, ValueError)):
                         log.exception("solve failed in session %s", self.id)
                 wall = time.perf_counter() - t0
+                shown = engine.display_field(scenario, field) if field is not None else None
                 with self.lock:
                     if self.revision != rev:
                         continue  # a newer edit arrived while solving: solve that one
                     if field is not None:
-                        self.field, self.field_error = field, None
+                        self.field, self.field_error, self.shown_field = field, None, shown
                     else:
                         self.field_error = error
                     self.field_revision = rev
                     self.cond.notify_all()
                 self._scene("set_layout", scenario)
                 if field is not None:
-                    self._scene("set_field", field, scenario)
+                    self._scene("set_field", shown, scenario)
                     self._scene("set_message", f"field solved in {wall * 1e3:.0f} ms", "info")
                     self.events.publish("field", revision=rev, ok=True, wall_s=wall, stats=engine.field_json(field))
                 else:

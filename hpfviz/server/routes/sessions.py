@@ -136,7 +136,9 @@ async def field_preview(
             rev, field = s.field_revision, s.field
         if field is None:
             return {"revision": rev, "ready": False, "error": s.field_error}
-    out = await run_in_threadpool(engine.field_preview, field, max_side=size, arrows_side=arrows)
+    with s.lock:  # a road scenario shows the analytic field its runs use (Session.shown_field)
+        shown = s.shown_field if s.field is field and s.shown_field is not None else field
+    out = await run_in_threadpool(engine.field_preview, shown, max_side=size, arrows_side=arrows)
     out.update(revision=rev, ready=True, error=None, stats=engine.field_json(field))
     return out
 

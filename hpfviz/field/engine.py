@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from dataclasses import field as dc_field
 
 import numpy as np
+from numba import njit
 
 from .grid import Grid
 from .guidance import (
@@ -167,6 +168,24 @@ class Field:
         }
 
 
+@njit(cache=True)
+def _magnitudes(g, m, out):
+    n = 0
+    for j in range(m.shape[0]):
+        for i in range(m.shape[1]):
+            if m[j, i]:
+                out[n] = np.sqrt(g[j, i, 0] * g[j, i, 0] + g[j, i, 1] * g[j, i, 1])
+                n += 1
+
+
+def magnitudes(g: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """|g| over the cells of mask ``m`` (row-major), one compiled pass (``norm(g[m], axis=1)``
+    copies the vectors first)."""
+    out = np.empty(int(np.count_nonzero(m)))
+    _magnitudes(np.ascontiguousarray(g), np.ascontiguousarray(m), out)
+    return out
+
+
 def raw_stats(V, g, domain, goal_cells, blocked, h, floor=0.0) -> tuple[float, float, int]:
     """(min |grad V|, median |grad V|, flat cells) over domain \\ goal.  A cell is *flat* when
     |grad V| h is below round-off (:data:`ROUNDOFF`) or below ``floor`` (10x the solver's
@@ -174,7 +193,7 @@ def raw_stats(V, g, domain, goal_cells, blocked, h, floor=0.0) -> tuple[float, f
     m = domain & ~goal_cells
     if not m.any():
         return 0.0, 0.0, 0
-    mag = np.linalg.norm(g[m], axis=1)
+    mag = magnitudes(g, m)
     flat = int((mag * h <= max(ROUNDOFF, floor)).sum())
     return float(mag.min()), float(np.median(mag)), flat
 
@@ -259,7 +278,7 @@ def _solve(
     g[g_cells] = 0.0
     if start_outflow and not regions:
         g = start_descent(g, s_cells, prob.domain, h, start)  # the outflow direction at the start point
-    mag = np.linalg.norm(g[prob.domain & ~g_cells], axis=1) if (prob.domain & ~g_cells).any() else np.zeros(1)
+    mag = magnitudes(g, prob.domain & ~g_cells) if (prob.domain & ~g_cells).any() else np.zeros(1)
     stats = FieldStats(
         min_grad=mn, median_grad=med, flat_cells=flat,
         free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),

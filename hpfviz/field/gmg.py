@@ -285,6 +285,13 @@ class GMG:
 
             if unit_stencil(fine.m, fine.cx, fine.cy, fine.dg):
                 self.fine = PackedFine(fine.m, fine.cx, fine.cy, fine.dg)
+        # intermediate grid levels packed too (vectorised sweeps; the last keeps the natural form
+        # its exact / graph solve reads)
+        self.packed_levels: dict = {}
+        if packed:
+            from .gmg_fine import PackedLevel
+
+            self.packed_levels = {k: PackedLevel(self.levels[k]) for k in range(1, len(self.levels) - 1)}
 
     def _coarse_setup(self) -> None:
         """Below the last grid level: a dense Cholesky solve when it is small, else the graph
@@ -332,6 +339,9 @@ class GMG:
 
     def vcycle(self, b: np.ndarray, k: int = 0) -> np.ndarray:
         """One symmetric V-cycle for the right-hand side ``b (ny, nx)`` -> padded correction."""
+        pl = self.packed_levels.get(k)
+        if pl is not None:
+            return pl.vcycle(self, k, b)
         lv = self.levels[k]
         ny, nx = lv.shape
         vp = self._buffer(("vp", k), (ny + 2, nx + 2))  # reused: each result is consumed before the next cycle

@@ -266,3 +266,84 @@ def pcg_packed(gmg, fine: PackedFine, b, x0, tol, maxiter=500, progress=None):
     apply_dot(X, Q, fine.code)  # true residual (the recurrence drifts slightly)
     Rt = B - Q
     return fine.to_natural(X), it, float(np.sqrt(np.vdot(Rt, Rt))) / nb
+
+
+# -- coarse grid levels: the same packed layout with float32 conductances -------------------------
+# (their conductances are sums of fine ones; one array per direction and colour)
+
+@_jit
+def _row_g(xc, xm, xd, xu, bc, cl, cr, cdn, cup, dc, s):
+    for k in range(1, xc.shape[0] - 1):
+        v = (bc[k] + cl[k] * xm[k + s - 1] + cr[k] * xm[k + s] + cdn[k] * xd[k] + cup[k] * xu[k])
+        xc[k] = v * dc[k]
+
+
+@_jit
+def sweep_g(X, B, C, D, first):
+    """Red-black sweep of a packed coarse level; ``C (4, 2, ny+2, W+2)`` the left, right, lower,
+    upper conductances, ``D`` 1/diagonal (0 off the unknowns)."""
+    ny = X.shape[1] - 2
+    for jj in range(ny + 1):
+        for h in range(2):
+            j = jj - h
+            if j < 0 or j >= ny:
+                continue
+            c = first if h == 0 else 1 - first
+            o = 1 - c
+            _row_g(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], C[0, c, j + 1], C[1, c, j + 1],
+                   C[2, c, j + 1], C[3, c, j + 1], D[c, j + 1], (j + c) & 1)
+
+
+@_jit
+def residual_restrict_g(X, B, C, G, rc):
+    """``rc`` = 2x2 block sums of ``B - A X`` on a packed coarse level (``G`` the diagonal)."""
+    ny = X.shape[1] - 2
+    W = X.shape[2] - 2
+    rc[:, :] = 0.0
+    for c in range(2):
+        o = 1 - c
+        for j in range(ny):
+            s = (j + c) & 1
+            xc, xm, xd, xu = X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2]
+            bc, g, out = B[c, j + 1], G[c, j + 1], rc[j // 2]
+            cl, cr, cdn, cup = C[0, c, j + 1], C[1, c, j + 1], C[2, c, j + 1], C[3, c, j + 1]
+            for k in range(1, W + 1):
+                out[k - 1] += (bc[k] - g[k] * xc[k] + cl[k] * xm[k + s - 1] + cr[k] * xm[k + s]
+                               + cdn[k] * xd[k] + cup[k] * xu[k])
+
+
+class PackedLevel:
+    """An intermediate grid level (neither the finest nor the last) in the packed layout."""
+
+    def __init__(self, lv):
+        ny, nx = lv.shape
+        self.shape = (ny, nx)
+        self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
+        m = lv.m
+        self.C = np.zeros((4,) + self.pshape, dtype=np.float32)
+        for d, a in enumerate((lv.cx[:, :-1], lv.cx[:, 1:], lv.cy[:-1, :], lv.cy[1:, :])):
+            pack(np.ascontiguousarray(np.where(m, a, 0.0), dtype=np.float32), self.C[d])
+        self.D = np.zeros(self.pshape, dtype=np.float32)
+        pack(np.ascontiguousarray(lv.invd, dtype=np.float32), self.D)
+        self.G = np.zeros(self.pshape, dtype=np.float32)
+        pack(np.ascontiguousarray(lv.diag, dtype=np.float32), self.G)
+        self.X = np.zeros(self.pshape, dtype=np.float32)
+        self.B = np.zeros(self.pshape, dtype=np.float32)
+
+    def vcycle(self, gmg, k: int, b: np.ndarray) -> np.ndarray:
+        """V-cycle from level ``k`` down for the natural right-hand side ``b``; returns the
+        natural padded correction (the caller's prolongation reads that form)."""
+        pack(b, self.B)
+        X = self.X
+        X.fill(0.0)
+        for _ in range(gmg.nu):
+            sweep_g(X, self.B, self.C, self.D, 0)
+        rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
+        residual_restrict_g(X, self.B, self.C, self.G, rc)
+        ep = gmg.vcycle(rc, k + 1)
+        prolong_add(X, ep, self.D, gmg.alpha)
+        for _ in range(gmg.nu):
+            sweep_g(X, self.B, self.C, self.D, 1)
+        vp = gmg._buffer(("vp", k), (self.shape[0] + 2, self.shape[1] + 2))
+        unpack(X, vp[1:-1, 1:-1])
+        return vp

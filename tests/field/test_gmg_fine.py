@@ -106,3 +106,28 @@ def test_packed_pcg_matches_the_general_path(bc):
     assert np.max(np.abs(xp - xg)[u]) <= 1e-9
     A, b, idx = prob.system()
     assert np.linalg.norm(b - A @ xp[idx >= 0]) <= 1e-10 * np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("first", [0, 1])
+def test_packed_coarse_level_equals_the_natural_one(stencil, first):
+    """Intermediate levels (float32 conductances, sums of fine ones) in the packed layout."""
+    u, cx, cy, dg, _ = stencil
+    lv = G.Level(u, cx, cy, dg).coarsen()
+    pl = F.PackedLevel(lv)
+    rng = np.random.default_rng(4)
+    b = np.where(lv.m, rng.standard_normal(lv.shape), 0.0)
+    vp = np.zeros((lv.shape[0] + 2, lv.shape[1] + 2))
+    X = np.zeros(pl.pshape, np.float32)
+    B = np.zeros(pl.pshape, np.float32)
+    F.pack(b, B)
+    for _ in range(2):
+        G._rb_sweep(vp, b, lv.cx, lv.cy, lv.invd, first)
+        F.sweep_g(X, B, pl.C, pl.D, first)
+    out = np.empty(lv.shape, np.float32)
+    F.unpack(X, out)
+    assert np.allclose(out, vp[1:-1, 1:-1], rtol=0, atol=1e-5 * np.abs(vp).max())
+    coarse = lv.coarsen()
+    rc_ref, rc = np.zeros(coarse.shape), np.zeros(coarse.shape)
+    G._residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc_ref)
+    F.residual_restrict_g(X, B, pl.C, pl.G, rc)
+    assert np.allclose(rc, rc_ref, rtol=0, atol=1e-4 * np.abs(rc_ref).max())

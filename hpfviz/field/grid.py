@@ -117,9 +117,17 @@ def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarr
 def disk_cells(grid: Grid, point: tuple[float, float], radius: float) -> np.ndarray:
     """Bool mask ``(ny, nx)`` of the cells whose centre is within ``radius`` of ``point``,
     always including the cell that contains the point."""
-    xs, ys = grid.centers()
-    px, py = point
-    mask = (xs[None, :] - px) ** 2 + (ys[:, None] - py) ** 2 <= radius**2
+    px, py = float(point[0]), float(point[1])
+    h = grid.resolution
+    mask = np.zeros((grid.ny, grid.nx), dtype=bool)
+    r = max(float(radius), 0.0)
+    # only the disk's bounding box is tested (a full-grid test cost ~20 ms at 1024^2)
+    i0, i1 = max(int(np.floor((px - r) / h)) - 1, 0), min(int(np.ceil((px + r) / h)) + 1, grid.nx)
+    j0, j1 = max(int(np.floor((py - r) / h)) - 1, 0), min(int(np.ceil((py + r) / h)) + 1, grid.ny)
+    if i0 < i1 and j0 < j1:
+        xs = (np.arange(i0, i1) + 0.5) * h
+        ys = (np.arange(j0, j1) + 0.5) * h
+        mask[j0:j1, i0:i1] = (xs[None, :] - px) ** 2 + (ys[:, None] - py) ** 2 <= r**2
     iy, ix = grid.cell_of(np.array([point]))[0]
     mask[iy, ix] = True
     return mask

@@ -1,6 +1,6 @@
 """Boundary settings -> a sparse linear system (cell-centred 5-point finite volumes).
 
-Pure numpy/scipy.  The unknowns are the *domain* cells (free cells 4-connected to the goal)
+numpy/scipy (and one compiled pass for the grid form).  The unknowns are the *domain* cells (free cells 4-connected to the goal)
 that are not held at a fixed value.  Every face between two domain cells carries a
 conductance ``c`` (1 for the isotropic Laplacian, eq. 1; direction dependent for NAHPF,
 :mod:`hpfviz.field.nahpf`).  A face between a domain cell and a blocked cell or the outside
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from scipy import ndimage
 
 from .grid import Grid, disk_cells
@@ -58,6 +59,48 @@ def wall_faces(domain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     pad[1:-1, :] = domain
     wy = pad[1:, :] ^ pad[:-1, :]
     return wx, wy
+
+
+@njit(cache=True)
+def _stencil_kernel(domain, fixed, values, cx, cy, wall_c, wall_value, u, cxu, cyu, dg, rhs):
+    """One pass for :meth:`Problem.stencil` (the array expression took ~0.1 s at 1024^2)."""
+    ny, nx = domain.shape
+    for j in range(ny):
+        for i in range(nx):
+            u[j, i] = domain[j, i] and not fixed[j, i]
+    for j in range(ny):
+        for i in range(nx):
+            if not u[j, i]:
+                continue
+            d = 0.0
+            r = 0.0
+            # the four faces: (neighbour j, neighbour i, conductance, face array, face index)
+            for f in range(4):
+                if f == 0:
+                    jn, i_n, inside, c = j, i - 1, i > 0, cx[j, i]
+                elif f == 1:
+                    jn, i_n, inside, c = j, i + 1, i < nx - 1, cx[j, i + 1]
+                elif f == 2:
+                    jn, i_n, inside, c = j - 1, i, j > 0, cy[j, i]
+                else:
+                    jn, i_n, inside, c = j + 1, i, j < ny - 1, cy[j + 1, i]
+                if not inside or not domain[jn, i_n]:  # a wall face: Dirichlet ghost or insulating
+                    d += wall_c
+                    r += wall_c * wall_value
+                elif fixed[jn, i_n]:
+                    d += c
+                    r += c * values[jn, i_n]
+            dg[j, i] = d
+            rhs[j, i] = r
+    # faces between two unknowns
+    for j in range(ny):
+        for i in range(1, nx):
+            if u[j, i] and u[j, i - 1]:
+                cxu[j, i] = cx[j, i]
+    for j in range(1, ny):
+        for i in range(nx):
+            if u[j, i] and u[j - 1, i]:
+                cyu[j, i] = cy[j, i]
 
 
 @dataclass
@@ -99,20 +142,15 @@ class Problem:
         rhs (ny, nx))`` with face conductances only between two unknown cells and ``dg`` the
         diagonal coupling to fixed cells and wall ghosts, so that
         ``(A v)_i = (dg_i + sum_f c_f) v_i - sum_f c_f v_nb(f)`` and ``A v = rhs``."""
-        u = self.unknown
-        fx, fy = interior_faces(u)
-        cxu, cyu = self.cx * fx, self.cy * fy
-        wcx, wcy = self.wall_conductance()
-        full = (self.cx[:, 1:] + self.cx[:, :-1] + self.cy[1:, :] + self.cy[:-1, :]
-                + wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :])
-        dg = np.where(u, full - (cxu[:, 1:] + cxu[:, :-1] + cyu[1:, :] + cyu[:-1, :]), 0.0)
-        rhs = (wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :]) * self.wall_value
-        fixval = np.where(self.fixed, self.values, 0.0)
-        rhs[:, :-1] += self.cx[:, 1:-1] * fixval[:, 1:]
-        rhs[:, 1:] += self.cx[:, 1:-1] * fixval[:, :-1]
-        rhs[:-1, :] += self.cy[1:-1, :] * fixval[1:, :]
-        rhs[1:, :] += self.cy[1:-1, :] * fixval[:-1, :]
-        return u, cxu, cyu, dg, np.where(u, rhs, 0.0)
+        ny, nx = self.domain.shape
+        u = np.empty((ny, nx), dtype=bool)
+        cxu, cyu = np.zeros((ny, nx + 1)), np.zeros((ny + 1, nx))
+        dg, rhs = np.zeros((ny, nx)), np.zeros((ny, nx))
+        _stencil_kernel(np.ascontiguousarray(self.domain), np.ascontiguousarray(self.fixed),
+                        np.ascontiguousarray(self.values, dtype=float), np.ascontiguousarray(self.cx, dtype=float),
+                        np.ascontiguousarray(self.cy, dtype=float), float(self.wall_c), float(self.wall_value),
+                        u, cxu, cyu, dg, rhs)
+        return u, cxu, cyu, dg, rhs
 
     def system(self) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
         """``(A (n, n) csr, b (n,), idx (ny, nx))`` with ``A v = b`` for the unknowns."""

@@ -1,0 +1,51 @@
+"""Problem.stencil (the grid form the multigrid reads) against Problem.system (the sparse matrix)."""
+
+import numpy as np
+import pytest
+
+from hpfviz.field import Grid, build_problem
+from hpfviz.field.problem import Problem, interior_faces
+
+
+def apply_stencil(st, v):
+    u, cx, cy, dg, _ = st
+    diag = dg + cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :]
+    p = np.zeros((v.shape[0] + 2, v.shape[1] + 2))
+    p[1:-1, 1:-1] = np.where(u, v, 0.0)
+    out = (diag * p[1:-1, 1:-1] - cx[:, :-1] * p[1:-1, :-2] - cx[:, 1:] * p[1:-1, 2:]
+           - cy[:-1, :] * p[:-2, 1:-1] - cy[1:, :] * p[2:, 1:-1])
+    return np.where(u, out, 0.0)
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_stencil_is_the_matrix(bc, seed):
+    from hpfviz.errors import UserError
+
+    rng = np.random.default_rng(seed)
+    while True:  # a random layout whose start reaches the goal
+        ny, nx = rng.integers(5, 30, 2)
+        b = rng.random((ny, nx)) < 0.25
+        b[0, 0] = b[-1, -1] = False
+        g = Grid(nx=int(nx), ny=int(ny), resolution=0.5)
+        try:
+            prob, _, _ = build_problem(b, g, (0.25, 0.25), ((nx - 0.5) * 0.5, (ny - 0.5) * 0.5), bc=bc,
+                                       terminal_radius=0.6)
+            break
+        except UserError:
+            continue
+    # NAHPF-like non-unit conductances too
+    fx, fy = interior_faces(prob.domain)
+    prob = Problem(grid=g, domain=prob.domain, fixed=prob.fixed, values=prob.values,
+                   cx=fx * rng.uniform(0.2, 2.0, fx.shape), cy=fy * rng.uniform(0.2, 2.0, fy.shape),
+                   wall_c=prob.wall_c)
+    st = prob.stencil()
+    A, rhs, idx = prob.system()
+    assert np.array_equal(st[0], idx >= 0)
+    v = rng.standard_normal((ny, nx))
+    assert np.allclose(apply_stencil(st, v)[idx >= 0], A @ v[idx >= 0], rtol=0, atol=1e-12)
+    assert np.allclose(st[4][idx >= 0], rhs, rtol=0, atol=1e-12)
+    assert not st[4][idx < 0].any() and not st[3][idx < 0].any()
+    # conductances only between two unknowns
+    u = st[0]
+    assert not st[1][:, 1:-1][~(u[:, 1:] & u[:, :-1])].any() and not st[1][:, [0, -1]].any()

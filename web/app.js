@@ -4,7 +4,7 @@ import { Editor, clone } from "./editor.js";
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
-const viewOnly = params.get("mode") === "view";
+let viewOnly = params.get("mode") === "view";   // also set when the server says the link is read-only
 const state = {
   sid: null, scenario: null, revision: -1, history: [], future: [], controllers: [],
   runs: [], trajectories: {}, paused: false, pending: null, inflight: false, lastField: null, dragBase: null,
@@ -43,8 +43,11 @@ async function openSession() {
   state.sid = info.id;
   sessionStorage.setItem("hpfviz-session", info.id);
   if (params.get("session") !== info.id) { params.set("session", info.id); history.replaceState(null, "", `?${params}`); }
-  const share = `${location.origin}/?session=${info.id}`;
-  $("share").innerHTML = `share: <a href="${share}">${share}</a> · <a href="${share}&mode=view">view only</a>`;
+  // the edit link carries the owner's id; the view link a read-only token the server enforces (403 on edits)
+  const share = `${location.origin}${info.share_path}`, view = `${location.origin}${info.view_path}`;
+  if (info.read_only) setViewOnly();
+  $("share").innerHTML = info.read_only ? `view only: <a href="${view}">${view}</a>`
+    : `share: <a href="${share}">${share}</a> · <a href="${view}">view only</a>`;
   $("save-link").href = `/api${sess("/export/scenario")}`;
   // ?viser=off: 2D editor only (slow machines); ?viser_host=NAME: load the scene from another host
   // name -- a different site gets its own renderer process, so a slow WebGL scene never stalls the editor
@@ -309,7 +312,12 @@ $("preset").onchange = async (e) => {
     await replaceScenario(sc);
   } catch (err) { showError(err.message); }
 };
-if (viewOnly) document.querySelectorAll("#toolbar button, #load-btn, #map-btn, #preset").forEach((b) => { b.disabled = true; });
+function setViewOnly() {
+  viewOnly = true;
+  editor.readOnly = true;
+  document.querySelectorAll("#toolbar button, #load-btn, #map-btn, #preset, #run, #pause, #reset").forEach((b) => { b.disabled = true; });
+}
+if (viewOnly) setViewOnly();
 
 (async () => {
   try {

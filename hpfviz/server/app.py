@@ -13,6 +13,7 @@ malformed JSON, NaN, schema violation      422     ``body.world.resolution: ...`
 layout problem (goal in obstacle, ...)     422     ``goal: [5, 5] lies inside obstacles[0]``
 bad controller / parameter / cap           422     ``controller nadf: parameter Bd=...``
 body over ``max_upload_bytes``             413     ``request body exceeds 5242880 bytes``
+mutating request with a view-only token    403     ``this is a view-only link: ...``
 unknown session / run / obstacle           404
 too many simulations at once               429
 too many sessions                          503
@@ -33,7 +34,7 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..errors import UserError, format_validation_error
-from .sessions import CapacityError, SessionManager, SessionNotFound
+from .sessions import CapacityError, ReadOnlySession, SessionManager, SessionNotFound
 from .settings import ServerSettings
 
 log = logging.getLogger("hpfviz.server")
@@ -155,6 +156,10 @@ def create_app(settings: ServerSettings | None = None, *, scene_factory: Callabl
     @app.exception_handler(SessionNotFound)
     async def _on_missing(request: Request, exc: SessionNotFound):
         return _error(404, f"no session {exc.args[0]!r} (it was closed or the server restarted)")
+
+    @app.exception_handler(ReadOnlySession)
+    async def _on_read_only(request: Request, exc: ReadOnlySession):
+        return _error(403, str(exc))
 
     @app.exception_handler(CapacityError)
     async def _on_capacity(request: Request, exc: CapacityError):

@@ -43,7 +43,11 @@ class SessionInfo(_Model):
     id: str
     viser_url: str | None = Field(description="URL of this session's viser scene (None when viser is off).")
     viser_port: int | None
-    share_path: str = Field(description="Relative link that opens this session: /?session=ID.")
+    share_path: str = Field(description="Relative link that opens this session: /?session=ID (the edit link; "
+                            "for a view-only token, the view link).")
+    view_path: str = Field(description="Relative view-only link: /?session=VIEW_TOKEN&mode=view. The token may read "
+                           "(GET) everything of the session but any other request with it gets 403.")
+    read_only: bool = Field(False, description="True when this info was asked for with the view-only token.")
     revision: int = Field(description="Counter of accepted edits of the scenario.")
     scenario_name: str
 

@@ -56,6 +56,15 @@ class SessionNotFound(KeyError):
     pass
 
 
+class ReadOnlySession(Exception):
+    """A mutating request (anything but GET/HEAD) made with a session's view-only token (HTTP 403)."""
+
+    def __init__(self):
+        super().__init__(
+            "this is a view-only link: it may read the scenario, field and runs but not change them "
+            "(ask the session's owner for the edit link)")
+
+
 # --------------------------------------------------------------------------------- runs
 class RunRecord:
     """One controller's run inside a comparison; samples arrive in chunks while it runs."""
@@ -127,6 +136,11 @@ class Session:
 
     def __init__(self, sid: str, scenario, manager: SessionManager, blocked: np.ndarray | None = None):
         self.id = sid
+        #: the read-only token of the share link's view-only variant (never reveals ``id``)
+        self.view_id = secrets.token_urlsafe(9)
+        #: someone opened the view-only link: the shared viser scene's marker drags stop editing
+        #: (viser clients are anonymous, so a drag cannot be told to come from the owner)
+        self.viewed = False
         self.manager = manager
         self.settings: ServerSettings = manager.settings
         self.lock = threading.RLock()
@@ -161,15 +175,20 @@ class Session:
     def viser_port(self) -> int | None:
         return self.viser.get_port() if self.viser is not None else None
 
-    def info(self) -> dict[str, Any]:
+    def info(self, view: bool = False) -> dict[str, Any]:
+        """The session as its owner sees it, or (``view``) as the view-only link shows it: then
+        ``id`` is the read-only token and the owner's id appears nowhere."""
         port = self.viser_port
         host = self.settings.host
         shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+        view_path = f"/?session={self.view_id}&mode=view"
         return {
-            "id": self.id,
+            "id": self.view_id if view else self.id,
             "viser_url": f"http://{shown}:{port}/" if port else None,
             "viser_port": port,
-            "share_path": f"/?session={self.id}",
+            "share_path": view_path if view else f"/?session={self.id}",
+            "view_path": view_path,
+            "read_only": view,
             "revision": self.revision,
             "scenario_name": self.scenario.name,
         }
@@ -236,6 +255,9 @@ class Session:
 
     def _on_scene_edit(self, patch: dict) -> None:
         try:
+            if self.viewed:
+                raise UserError("editing in the 3D scene is off while this session is shared with a view-only "
+                                "link (anyone viewing could drag); edit in the page's editor")
             self.apply_patch(dict(patch))
         except Exception as exc:  # noqa: BLE001 - shown to the user, layout kept
             msg = engine.error_message(exc)
@@ -544,6 +566,7 @@ class SessionManager:
         self.scene_factory = scene_factory
         self.executor = ThreadPoolExecutor(max_workers=2, thread_name_prefix="hpfviz-solve")
         self._sessions: dict[str, Session] = {}
+        self._views: dict[str, str] = {}  # view-only token -> session id
         self._lock = threading.Lock()
         self._sims_total = 0
         self._sims: dict[str, int] = {}
@@ -566,6 +589,7 @@ class SessionManager:
             sid = secrets.token_urlsafe(9)
             session = Session(sid, scenario, self, blocked=blocked)
             self._sessions[sid] = session  # reserve the slot before the (slower) viser start
+            self._views[session.view_id] = sid
         try:
             if self.settings.viser:
                 self._start_viser(session)
@@ -574,6 +598,7 @@ class SessionManager:
         except BaseException:
             with self._lock:
                 self._sessions.pop(sid, None)
+                self._views.pop(session.view_id, None)
             session.close()
             raise
         session.request_solve()
@@ -627,6 +652,7 @@ class SessionManager:
                 yield port
 
     def get(self, sid: str) -> Session:
+        """The live session whose (owner) id is ``sid``."""
         with self._lock:
             session = self._sessions.get(sid)
         if session is None or session.closed:
@@ -634,9 +660,23 @@ class SessionManager:
         session.touch()
         return session
 
+    def resolve(self, token: str) -> tuple[Session, bool]:
+        """``(session, read_only)`` for an owner id or a view-only token (SessionNotFound otherwise)."""
+        with self._lock:
+            session = self._sessions.get(token)
+            read_only = session is None
+            if read_only:
+                session = self._sessions.get(self._views.get(token, ""))
+        if session is None or session.closed:
+            raise SessionNotFound(token)
+        session.touch()
+        return session, read_only
+
     def delete(self, sid: str) -> None:
         with self._lock:
             session = self._sessions.pop(sid, None)
+            if session is not None:
+                self._views.pop(session.view_id, None)
         if session is None:
             raise SessionNotFound(sid)
         session.close()
@@ -711,6 +751,7 @@ class SessionManager:
         with self._lock:
             sessions = list(self._sessions.values())
             self._sessions.clear()
+            self._views.clear()
         for s in sessions:
             s.close()
         self.executor.shutdown(wait=False, cancel_futures=True)

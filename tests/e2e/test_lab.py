@@ -195,13 +195,20 @@ def test_sessions_are_isolated_and_shareable(server, browser):
     drag(a, (3.0, 3.0), (3.0, 2.7))
     a.wait_for_function("window.hpfviz.scenario.obstacles.length === 2", timeout=60_000)
     assert len(api(server, b, "/scenario")["obstacles"]) == 1
-    # the teacher's link opens the same session in view mode
+    # the teacher's view-only link opens the same session read-only, enforced by the server
+    view_path = infos[0]["view_path"]
+    assert a.locator("#share a", has_text="view only").get_attribute("href").endswith(view_path)
     c = browser.new_page(viewport={"width": 800, "height": 600})
-    c.goto(f"{server}/?session={sa}&mode=view&viser=off")
+    c.goto(f"{server}{view_path}&viser=off")
     c.wait_for_function("window.hpfviz && window.hpfviz.scenario && window.hpfviz.scenario.obstacles.length === 2",
                         timeout=90_000)
-    assert c.evaluate("window.hpfviz.sid") == sa
-    assert c.locator("button[data-tool=rect]").is_disabled()
+    view = c.evaluate("window.hpfviz.sid")
+    assert view != sa and f"session={view}" in view_path
+    assert c.locator("button[data-tool=rect]").is_disabled() and c.locator("#run").is_disabled()
+    assert sa not in c.locator("#share").inner_html()
+    status = c.evaluate("""async () => (await fetch(`/api/sessions/${window.hpfviz.sid}/scenario`, {method: "PUT",
+        headers: {"Content-Type": "application/json"}, body: JSON.stringify(window.hpfviz.scenario)})).status""")
+    assert status == 403
     for p in (a, b, c):
         p.close()
 

@@ -8,17 +8,17 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from fastapi import APIRouter, File, Form, HTTPException, Query, Request, UploadFile
+from fastapi import APIRouter, Depends, File, Form, HTTPException, Query, Request, UploadFile
 from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
 from ... import export as export_
 from ...errors import UserError
 from ..schemas import EditResult
-from . import session_of
+from . import refuse_view_writes, session_of
 from .runs import _attachment, trajectory
 
-router = APIRouter(tags=["files"])
+router = APIRouter(tags=["files"], dependencies=[Depends(refuse_view_writes)])
 
 EXPORTS = ("scenario", "field", "metrics", "trajectory", "gif")
 

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
 from .. import engine
 from ..schemas import PauseRequest, RunInfo, RunRequest, RunsInfo
-from . import session_of
+from . import refuse_view_writes, session_of
 
-router = APIRouter(tags=["runs"])
+router = APIRouter(tags=["runs"], dependencies=[Depends(refuse_view_writes)])
 
 
 def _runs(s) -> dict:

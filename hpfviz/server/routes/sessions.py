@@ -7,7 +7,7 @@ import asyncio
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
+from fastapi import APIRouter, Body, Depends, HTTPException, Query, Request, Response
 from fastapi.responses import StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
@@ -16,9 +16,9 @@ from ...scenario import Obstacle, Scenario, load_scenario, preset_names
 from .. import engine
 from ..events import CLOSED
 from ..schemas import ApiScenario, EditResult, SessionCreate, SessionInfo, SolveResult
-from . import manager_of, session_of
+from . import is_view_token, manager_of, refuse_view_writes, session_of
 
-router = APIRouter(tags=["sessions"])
+router = APIRouter(tags=["sessions"], dependencies=[Depends(refuse_view_writes)])
 
 
 @router.post("/sessions", response_model=SessionInfo, status_code=201)
@@ -41,13 +41,14 @@ def create_session(request: Request, body: SessionCreate | None = None):
 
 @router.get("/sessions/{sid}", response_model=SessionInfo)
 def get_session(request: Request, sid: str):
-    return session_of(request, sid).info()
+    """The session's id, viser URL, share links; by a view-only token: the read-only view of it."""
+    return session_of(request, sid).info(view=is_view_token(request, sid))
 
 
 @router.delete("/sessions/{sid}", status_code=204)
 def delete_session(request: Request, sid: str):
     """Close the session: cancel its runs, stop its viser server."""
-    manager_of(request).delete(sid)
+    manager_of(request).delete(session_of(request, sid).id)
     return Response(status_code=204)
 
 

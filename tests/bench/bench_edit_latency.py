@@ -20,8 +20,8 @@ import argparse
 import cProfile
 import io
 import os
-import pstats
 import platform
+import pstats
 import statistics
 import threading
 import time

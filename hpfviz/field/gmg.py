@@ -166,6 +166,50 @@ def _prolong_from_graph(vp, e, agg, alpha):
                 vp[j + 1, i + 1] += alpha * e[a]
 
 
+@_jit
+def _coarsen(m, dg, cx, cy, mc, dgc, cxc, cyc):
+    """Galerkin coarsening over 2x2 blocks (see the module doc): block mask, summed coupling to
+    fixed cells, summed conductances of the fine faces on each coarse face (outer faces 0)."""
+    ny, nx = m.shape
+    Ny, Nx = mc.shape
+    for j in range(ny):
+        for i in range(nx):
+            if m[j, i]:
+                mc[j // 2, i // 2] = True
+            dgc[j // 2, i // 2] += dg[j, i]
+    for j in range(ny):
+        for i in range(2, nx, 2):  # interior coarse faces lie on even fine columns
+            cxc[j // 2, i // 2] += cx[j, i]
+    for j in range(2, ny, 2):
+        for i in range(nx):
+            cyc[j // 2, i // 2] += cy[j, i]
+
+
+@_jit
+def _leaky_blocks(m, cx, cy):
+    ny, nx = m.shape
+    count = 0
+    for J in range((ny + 1) // 2):
+        for I in range((nx + 1) // 2):
+            j, i = 2 * J, 2 * I
+            has_r, has_u = i + 1 < nx, j + 1 < ny
+            nodes = int(m[j, i]) + (int(m[j, i + 1]) if has_r else 0) + (int(m[j + 1, i]) if has_u else 0) \
+                + (int(m[j + 1, i + 1]) if has_r and has_u else 0)
+            edges = 0
+            if has_r and cx[j, i + 1] > 0:
+                edges += 1
+            if has_r and has_u and cx[j + 1, i + 1] > 0:
+                edges += 1
+            if has_u and cy[j + 1, i] > 0:
+                edges += 1
+            if has_r and has_u and cy[j + 1, i + 1] > 0:
+                edges += 1
+            comps = nodes - edges + (1 if edges == 4 else 0)
+            if comps > 1:
+                count += 1
+    return count
+
+
 class Level:
     """One grid level: mask ``m (ny, nx)``, conductances ``cx (ny, nx+1)``, ``cy (ny+1, nx)``
     between unknown cells, and the full diagonal ``diag (ny, nx)`` (1 off the mask)."""
@@ -174,10 +218,18 @@ class Level:
         self.m = np.ascontiguousarray(m)
         self.cx = np.ascontiguousarray(cx, dtype=float)
         self.cy = np.ascontiguousarray(cy, dtype=float)
-        self.dg = dg
-        d = dg + cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :]
-        self.diag = np.ascontiguousarray(np.where(m, d, 0.0))
-        self.invd = np.ascontiguousarray(np.where(m, 1.0 / np.where(m, d, 1.0), 0.0))
+        self.dg = np.ascontiguousarray(dg, dtype=float)
+
+    # diagonal and its inverse (0 off the mask), on first use (a packed fine level never needs them)
+    @cached_property
+    def diag(self):
+        cx, cy = self.cx, self.cy
+        d = self.dg + cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :]
+        return np.ascontiguousarray(np.where(self.m, d, 0.0))
+
+    @cached_property
+    def invd(self):
+        return np.ascontiguousarray(np.where(self.m, 1.0 / np.where(self.m, self.diag, 1.0), 0.0))
 
     # the smoother reads float32 copies (the sweeps are memory bound; the preconditioner stays a
     # fixed symmetric operator, and CG applies the exact float64 stencil); made on first use, so
@@ -201,41 +253,17 @@ class Level:
     def coarsen(self) -> Level:
         ny, nx = self.m.shape
         Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
-        m = np.zeros((2 * Ny, 2 * Nx), dtype=bool)
-        m[:ny, :nx] = self.m
-        mc = m.reshape(Ny, 2, Nx, 2).any(axis=(1, 3))
-        dg = np.zeros((2 * Ny, 2 * Nx))
-        dg[:ny, :nx] = self.dg
-        dgc = dg.reshape(Ny, 2, Nx, 2).sum(axis=(1, 3))
-        cx = np.zeros((2 * Ny, 2 * Nx + 1))
-        cx[:ny, : nx + 1] = self.cx
-        cxc = cx[:, 0::2].reshape(Ny, 2, Nx + 1).sum(axis=1)  # fine faces at even columns
-        cy = np.zeros((2 * Ny + 1, 2 * Nx))
-        cy[: ny + 1, :nx] = self.cy
-        cyc = cy[0::2, :].reshape(Ny + 1, Nx, 2).sum(axis=2)  # fine faces at even rows
-        cxc[:, 0] = cxc[:, -1] = 0.0
-        cyc[0, :] = cyc[-1, :] = 0.0
+        mc = np.zeros((Ny, Nx), dtype=bool)
+        dgc = np.zeros((Ny, Nx))
+        cxc = np.zeros((Ny, Nx + 1))
+        cyc = np.zeros((Ny + 1, Nx))
+        _coarsen(self.m, self.dg, self.cx, self.cy, mc, dgc, cxc, cyc)
         return Level(mc, cxc, cyc, dgc)
 
     def leaky_blocks(self) -> int:
         """Number of 2x2 blocks whose unknown cells are *not* connected inside the block: their
         aggregate would join the two sides of a wall (a leak in the coarse problem)."""
-        ny, nx = self.m.shape
-        Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
-        m = np.zeros((2 * Ny, 2 * Nx), dtype=bool)
-        m[:ny, :nx] = self.m
-        cx = np.zeros((2 * Ny, 2 * Nx + 1))
-        cx[:ny, : nx + 1] = self.cx
-        cy = np.zeros((2 * Ny + 1, 2 * Nx))
-        cy[: ny + 1, :nx] = self.cy
-        nodes = m.reshape(Ny, 2, Nx, 2).sum(axis=(1, 3))
-        e_ab = cx[0::2, 1:-1:2] > 0  # (2J, 2I)-(2J, 2I+1)
-        e_cd = cx[1::2, 1:-1:2] > 0
-        e_ac = cy[1:-1:2, 0::2] > 0  # (2J, 2I)-(2J+1, 2I)
-        e_bd = cy[1:-1:2, 1::2] > 0
-        edges = e_ab.astype(int) + e_cd + e_ac + e_bd
-        comps = nodes - edges + (edges == 4)
-        return int((comps > 1).sum())
+        return int(_leaky_blocks(self.m, self.cx, self.cy))
 
     def matrix(self):
         """Sparse matrix of this level over its mask (for the coarsest exact solve)."""
@@ -281,10 +309,9 @@ class GMG:
         # the fine level in packed float32 byte-code form when its stencil allows (eq. 1 problems)
         self.fine = None
         if packed and len(self.levels) > 1:
-            from .gmg_fine import PackedFine, unit_stencil
+            from .gmg_fine import PackedFine
 
-            if unit_stencil(fine.m, fine.cx, fine.cy, fine.dg):
-                self.fine = PackedFine(fine.m, fine.cx, fine.cy, fine.dg)
+            self.fine = PackedFine.build(fine.m, fine.cx, fine.cy, fine.dg)
         # intermediate grid levels packed too (vectorised sweeps; the last keeps the natural form
         # its exact / graph solve reads)
         self.packed_levels: dict = {}

@@ -191,17 +191,60 @@ def update_p(P, Z, beta):
                 p[k] = np.float64(z[k]) + beta * p[k]
 
 
+@_jit
+def _encode_packed(u, cx, cy, dg, code, D):
+    """:func:`encode` and :func:`pack` in one pass, also filling ``D`` = 1/diagonal; returns
+    False (leaving the arrays partly filled) when the stencil is not a unit one."""
+    ny, nx = u.shape
+    for j in range(ny):
+        for i in range(nx):
+            if not u[j, i]:
+                continue
+            cl, cr, cd, cu = cx[j, i], cx[j, i + 1], cy[j, i], cy[j + 1, i]
+            bits = 0
+            deg = 0
+            for b, c in ((1, cl), (2, cr), (4, cd), (8, cu)):
+                if c == 1.0:
+                    bits |= b
+                    deg += 1
+                elif c != 0.0:
+                    return False
+            d = dg[j, i]
+            if d < 0 or d != np.floor(d) or d + deg > 7:
+                return False
+            diag = int(d) + deg
+            k = (i + j) & 1
+            code[k, j + 1, i // 2 + 1] = bits | (diag << 4)
+            D[k, j + 1, i // 2 + 1] = np.float32(1.0 / diag) if diag > 0 else np.float32(0.0)
+    return True
+
+
 class PackedFine:
     """The fine level: byte codes, work arrays and its half of the V-cycle."""
 
-    def __init__(self, u, cx, cy, dg):
-        ny, nx = u.shape
+    @classmethod
+    def build(cls, u, cx, cy, dg) -> PackedFine | None:
+        """The packed fine level, or None when the stencil is not a unit one (NAHPF)."""
+        self = cls.__new__(cls)
+        self._alloc(u.shape)
+        ok = _encode_packed(np.ascontiguousarray(u), np.ascontiguousarray(cx, dtype=float),
+                            np.ascontiguousarray(cy, dtype=float), np.ascontiguousarray(dg, dtype=float),
+                            self.code, self.D)
+        return self if ok else None
+
+    def _alloc(self, shape) -> None:
+        ny, nx = shape
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
         self.code = np.zeros(self.pshape, dtype=np.uint8)
-        pack(encode(u, cx, cy, dg), self.code)
-        self.D = np.ascontiguousarray(LUT[self.code >> 4])  # 1/diagonal, 0 off the unknowns
+        self.D = np.zeros(self.pshape, dtype=np.float32)  # 1/diagonal, 0 off the unknowns
         self.Z = np.zeros(self.pshape, dtype=np.float32)
+
+    def __init__(self, u, cx, cy, dg):
+        """From a unit stencil (see :func:`unit_stencil`); the reference path of :meth:`build`."""
+        self._alloc(u.shape)
+        pack(encode(u, cx, cy, dg), self.code)
+        self.D = np.ascontiguousarray(LUT[self.code >> 4])
 
     def zeros(self, dtype=np.float64) -> np.ndarray:
         return np.zeros(self.pshape, dtype=dtype)

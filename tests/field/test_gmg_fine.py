@@ -47,6 +47,10 @@ def test_codes_hold_the_stencil(stencil):
     assert np.array_equal(code >> 4, np.rint(lv.diag).astype(np.uint8))
     assert np.array_equal((code & 1) > 0, cx[:, :-1] > 0) and np.array_equal((code & 8) > 0, cy[1:, :] > 0)
     assert not F.unit_stencil(u, cx * 0.5, cy, dg)  # NAHPF-like conductances keep the general path
+    built, ref = F.PackedFine.build(u, cx, cy, dg), F.PackedFine(u, cx, cy, dg)
+    assert np.array_equal(built.code, ref.code) and np.array_equal(built.D, ref.D)
+    assert F.PackedFine.build(u, cx * 0.5, cy, dg) is None
+    assert F.PackedFine.build(u, cx, cy, dg + 0.25 * u) is None
     assert G.GMG(G.Level(u, 0.5 * cx, 0.5 * cy, dg)).fine is None
 
 

@@ -321,8 +321,9 @@ class GMG:
             self.packed_levels = {k: PackedLevel(self.levels[k]) for k in range(1, len(self.levels) - 1)}
 
     def _coarse_setup(self) -> None:
-        """Below the last grid level: a dense Cholesky solve when it is small, else the graph
-        levels of :mod:`hpfviz.field.gmg_graph` (aggregates = connected parts of its 2x2 blocks)."""
+        """Below the last grid level: a dense Cholesky solve when it is small, a sparse LU up to
+        ``MAX_COARSE_LU`` unknowns, else the graph levels of :mod:`hpfviz.field.gmg_graph`
+        (aggregates = connected parts of its 2x2 blocks)."""
         import scipy.linalg as sl
 
         from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate

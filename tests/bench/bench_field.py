@@ -40,8 +40,10 @@ def machine() -> str:
 
 
 def scenario(kind: str, n: int):
+    from hpfviz import limits
     from hpfviz.scenario import load_scenario, parse_scenario
 
+    limits.MAX_CELLS = max(limits.MAX_CELLS, n * n)  # 2048^2 is above the default cap of 4M cells
     base = load_scenario("paper-room" if kind == "cluttered" else "maze")
     d = json.loads(base.model_dump_json())
     d["world"]["resolution"] = max(d["world"]["width"], d["world"]["height"]) / n

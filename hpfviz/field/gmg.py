@@ -37,7 +37,7 @@ try:  # numba makes one stencil sweep ~6x cheaper than numpy (NOTES §1b: 0.65 v
 except ImportError:  # pragma: no cover - numba is a declared dependency
     njit = None
 
-ALPHA = 1.8
+ALPHA = 2.0  # measured best at 512^2-1024^2 (1.8 at 256^2 is equal); any alpha > 0 keeps the V-cycle SPD
 COARSEST = 4096  # grid coarsening stops at this many unknowns
 MAX_COARSE_LU = 30_000  # last grid level solved by sparse LU up to this size, by graph levels above
 LEAK_TOL = 0.002  # fraction of leaky blocks tolerated in a grid coarsening step

@@ -35,6 +35,14 @@ def jsonable(x: Any) -> Any:
     return x
 
 
+def json_bytes(obj: Any) -> bytes:
+    """``obj`` (plain JSON types, e.g. from :func:`jsonable`) encoded as Starlette's
+    ``JSONResponse`` encodes it (compact, UTF-8, NaN refused)."""
+    import json
+
+    return json.dumps(obj, ensure_ascii=False, allow_nan=False, indent=None, separators=(",", ":")).encode("utf-8")
+
+
 def error_message(exc: BaseException) -> str:
     """One readable line for a user-facing error (pydantic errors name the field)."""
     if type(exc).__name__ == "ValidationError":

@@ -152,6 +152,10 @@ class Session:
         self.revision = 0
         self.field = None
         self.shown_field = None  # what the scene and the preview draw: ``field``, or a road's own field sampled
+        # encoded replies of the hot read paths, valid while their inputs are the same objects
+        # (a scenario or a field is never mutated, only replaced): see scenario_json, field_preview_json
+        self._scenario_json: tuple[Any, int, bytes] | None = None
+        self._preview_json: dict[tuple, tuple[Any, bytes]] = {}
         self.field_revision = -1
         self.field_error: str | None = None
         self._solving = False
@@ -202,6 +206,41 @@ class Session:
             getattr(scene, method)(*args, **kwargs)
         except Exception:
             log.exception("scene.%s failed in session %s", method, self.id)
+
+    # -- cached replies ----------------------------------------------------------------
+    def scenario_json(self) -> tuple[int, bytes]:
+        """``(revision, scenario as JSON bytes)``, encoded once per accepted edit."""
+        with self.lock:
+            scenario, rev = self.scenario, self.revision
+            cached = self._scenario_json
+            if cached is not None and cached[0] is scenario and cached[1] == rev:
+                return rev, cached[2]
+        data = scenario.model_dump_json(by_alias=True).encode()
+        with self.lock:
+            if self.scenario is scenario:
+                self._scenario_json = (scenario, rev, data)
+        return rev, data
+
+    def field_preview_json(self, rev: int, field, size: int, arrows: int, compute: bool = True) -> bytes | None:
+        """The page's field preview (:func:`engine.field_preview` + revision, stats) as JSON bytes,
+        computed once per field and picture size (the page polls it); ``compute=False``: None
+        unless it is cached (a cheap look-up for the event loop)."""
+        key = (rev, size, arrows)
+        with self.lock:
+            shown = self.shown_field if self.field is field and self.shown_field is not None else field
+            hit = self._preview_json.get(key)
+            if hit is not None and hit[0] is field:
+                return hit[1]
+        if not compute:
+            return None
+        out = engine.field_preview(shown, max_side=size, arrows_side=arrows)  # a road: its own field
+        out.update(revision=rev, ready=True, error=None, stats=engine.field_json(field))
+        data = engine.json_bytes(out)
+        with self.lock:
+            if any(f is not field for f, _ in self._preview_json.values()) or len(self._preview_json) >= 8:
+                self._preview_json.clear()  # only the newest field's pictures are kept
+            self._preview_json[key] = (field, data)
+        return data
 
     # -- edits ------------------------------------------------------------------------
     def validate(self, candidate) -> np.ndarray:

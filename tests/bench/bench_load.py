@@ -1,6 +1,6 @@
 """Load on the live lab: N browser-less clients plus a steady API request rate, on loopback.
 
-    python tests/bench/bench_load.py [--clients 20] [--rate 100] [--seconds 20]
+    python tests/bench/bench_load.py [--clients 20] [--rate 100] [--seconds 20] [--profile-server]
 
 Starts a real ``hpfviz serve`` subprocess.  Each client opens a session (small scenario),
 connects a websocket to its session's viser server (as the iframe would) and keeps reading;
@@ -9,16 +9,25 @@ previews, obstacle edits that re-solve, run status, and a comparison run now and
 over the clients.  Reports errors by kind, latency percentiles per request kind, the server's
 memory (RSS) before/after, websocket bytes received, and -- as the baseline measured in the same
 run -- the latency of ``GET /api/health`` on the idle server (the ratio shows the cost of load).
+
+The generator is one asyncio process (the viewers' websockets live in it too) sending requests
+open-loop at their scheduled times over a pool of keep-alive HTTP/1.1 connections written with
+plain asyncio streams (no HTTP client library: it cost more CPU per request than the server).
+It prints the achieved rate against the asked one: completed requests over the time from the
+first send to the last reply, how late the generator itself was behind its schedule, and the CPU
+it used.  ``--profile-server`` samples the server's threads (``sys._current_frames`` every 5 ms)
+and prints the hottest functions by request kind's code paths.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import multiprocessing
+import json
 import os
 import platform
 import random
+import signal
 import socket
 import statistics
 import subprocess
@@ -26,7 +35,6 @@ import sys
 import tempfile
 import time
 from collections import Counter, defaultdict
-from concurrent.futures import ProcessPoolExecutor
 
 SCENARIO = {
     "name": "load",
@@ -63,86 +71,258 @@ def pct(xs, q):
     return xs[min(len(xs) - 1, int(q / 100 * len(xs)))] if xs else float("nan")
 
 
+class HttpPool:
+    """Keep-alive HTTP/1.1 connections to one host (asyncio streams; JSON bodies; Content-Length
+    or chunked replies).  ``request`` returns ``(status, headers, body bytes)``.  A connection idle
+    for ``max_idle_s`` is closed rather than reused: uvicorn closes keep-alive connections after
+    5 s idle, and a request written into one it is closing fails (what HTTP clients avoid the same way)."""
+
+    max_idle_s = 4.0
+
+    def __init__(self, host: str, port: int, size: int):
+        self.host, self.port, self.size = host, port, size
+        self.idle: list = []
+        self.opened = 0
+        self.cond = asyncio.Condition()
+
+    async def _get(self):
+        async with self.cond:
+            while True:
+                now = time.monotonic()
+                for conn, since in [c for c in self.idle if now - c[1] > self.max_idle_s or c[0][0].at_eof()]:
+                    self.idle.remove((conn, since))
+                    self.opened -= 1
+                    conn[1].close()
+                if self.idle or self.opened < self.size:
+                    break
+                await self.cond.wait()
+            if self.idle:
+                return self.idle.pop()[0]  # the most recently used
+            self.opened += 1
+        try:
+            return await asyncio.open_connection(self.host, self.port)
+        except BaseException:
+            async with self.cond:
+                self.opened -= 1
+                self.cond.notify()
+            raise
+
+    async def _put(self, conn, reuse: bool):
+        async with self.cond:
+            if reuse:
+                self.idle.append((conn, time.monotonic()))
+            else:
+                self.opened -= 1
+                conn[1].close()
+            self.cond.notify()
+
+    async def request(self, method: str, path: str, body=None, timeout: float = 60.0):
+        data = b"" if body is None else json.dumps(body).encode()
+        head = (f"{method} {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\nContent-Length: {len(data)}\r\n"
+                + ("Content-Type: application/json\r\n" if body is not None else "") + "\r\n").encode()
+        conn = await self._get()
+        reader, writer = conn
+        ok = False
+        try:
+            writer.write(head + data)
+            status, headers, payload = await asyncio.wait_for(self._read(reader), timeout)
+            ok = headers.get("connection", "").lower() != "close"
+            return status, headers, payload
+        finally:
+            await self._put(conn, ok)
+
+    @staticmethod
+    async def _read(reader):
+        raw = await reader.readuntil(b"\r\n\r\n")
+        lines = raw.decode("latin-1").split("\r\n")
+        status = int(lines[0].split(" ", 2)[1])
+        headers = {}
+        for line in lines[1:]:
+            if ":" in line:
+                k, v = line.split(":", 1)
+                headers[k.strip().lower()] = v.strip()
+        if "content-length" in headers:
+            payload = await reader.readexactly(int(headers["content-length"]))
+        elif headers.get("transfer-encoding", "").lower() == "chunked":
+            parts = []
+            while True:
+                size = int((await reader.readuntil(b"\r\n")).split(b";")[0], 16)
+                chunk = await reader.readexactly(size + 2)
+                if size == 0:
+                    break
+                parts.append(chunk[:-2])
+            payload = b"".join(parts)
+        else:
+            payload = b""
+        return status, headers, payload
+
+    async def close(self):
+        async with self.cond:
+            for (_, w), _ in self.idle:
+                w.close()
+            self.idle.clear()
+
+
+#: Run by ``--profile-server`` instead of ``python -m hpfviz serve``: a sampler thread records
+#: every other thread's stack every 5 ms; SIGUSR2 resets the counts (the load phase starts),
+#: SIGUSR1 prints the top functions to the server's log (uvicorn owns SIGTERM/SIGINT).
+SAMPLED_SERVER = r"""
+import collections, os, signal, sys, threading, time, traceback
+inclusive, leaf, total = collections.Counter(), collections.Counter(), [0]
+me = None
+def sample():
+    while True:
+        time.sleep(0.005)
+        for tid, frame in sys._current_frames().items():
+            if tid == me:
+                continue
+            stack = traceback.extract_stack(frame)
+            if not stack or stack[-1].name in ("wait", "select", "poll", "_worker", "sleep", "get", "accept",
+                                               "_wait_for_tstate_lock", "run_forever", "_run_once"):
+                continue  # idle threads
+            total[0] += 1
+            names = {f"{os.path.basename(f.filename)}:{f.name}" for f in stack}
+            inclusive.update(names)
+            leaf[f"{os.path.basename(stack[-1].filename)}:{stack[-1].name}"] += 1
+def reset(*_):
+    inclusive.clear(); leaf.clear(); total[0] = 0
+def dump(*_):
+    n = max(1, total[0])
+    print(f"--- server samples (busy thread-samples: {total[0]}, 5 ms apart) ---", flush=True)
+    print("inclusive (share of busy samples):", flush=True)
+    for k, v in inclusive.most_common(45):
+        print(f"  {100 * v / n:5.1f} %  {k}", flush=True)
+    print("leaf:", flush=True)
+    for k, v in leaf.most_common(25):
+        print(f"  {100 * v / n:5.1f} %  {k}", flush=True)
+t = threading.Thread(target=sample, daemon=True); t.start(); me = t.ident
+signal.signal(signal.SIGUSR1, dump)
+signal.signal(signal.SIGUSR2, reset)
+from hpfviz.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 async def main_async(args) -> int:
-    import httpx
     import websockets
 
     port = free_port()
     log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - never a pipe: a full pipe would block the server
-    proc = subprocess.Popen([sys.executable, "-m", "hpfviz", "serve", "--port", str(port), "--scenario", "empty",  # noqa: ASYNC220
-                             "--max-sessions", str(args.clients + 4)], stdout=log, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}"
-    limits = httpx.Limits(max_connections=200, max_keepalive_connections=50)
+    serve = ["serve", "--port", str(port), "--scenario", "empty", "--max-sessions", str(args.clients + 4)]
+    cmd = [sys.executable, "-c", SAMPLED_SERVER, *serve] if args.profile_server else [sys.executable, "-m", "hpfviz", *serve]
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)  # noqa: ASYNC220
+    http = HttpPool("127.0.0.1", port, args.connections)
     try:
-        async with httpx.AsyncClient(base_url=base, timeout=60, limits=limits) as http:
-            for _ in range(200):
-                try:
-                    if (await http.get("/api/health")).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    await asyncio.sleep(0.2)
-            # baseline: idle server
-            idle = []
-            for _ in range(30):
-                t0 = time.perf_counter()
-                await http.get("/api/health")
-                idle.append(time.perf_counter() - t0)
-            rss0 = rss_mb(proc.pid)
+        for _ in range(300):
+            try:
+                if (await http.request("GET", "/api/health"))[0] == 200:
+                    break
+            except OSError:
+                await asyncio.sleep(0.2)
+        # baseline: idle server
+        idle = []
+        for _ in range(30):
+            t0 = time.perf_counter()
+            await http.request("GET", "/api/health")
+            idle.append(time.perf_counter() - t0)
+        rss0 = rss_mb(proc.pid)
 
-            sessions = []
-            for _ in range(args.clients):
-                r = await http.post("/api/sessions", json={"scenario": SCENARIO})
-                r.raise_for_status()
-                sessions.append(r.json())
-            t_setup = time.perf_counter()
-            for sinfo in sessions:  # warm-up: every session's first field solved and drawn
-                (await http.post(f"/api/sessions/{sinfo['id']}/solve")).raise_for_status()
-            await asyncio.sleep(2.0)  # the scenes finish drawing (streamlines run in the background)
-            setup_s = time.perf_counter() - t_setup
-            ws_bytes = Counter()
-            stop = asyncio.Event()
+        sessions = []
+        for _ in range(args.clients):
+            status, _, body = await http.request("POST", "/api/sessions", {"scenario": SCENARIO})
+            assert status == 201, body
+            sessions.append(json.loads(body))
+        t_setup = time.perf_counter()
+        for sinfo in sessions:  # warm-up: every session's first field solved and drawn
+            status, _, body = await http.request("POST", f"/api/sessions/{sinfo['id']}/solve")
+            assert status == 200, body
+        await asyncio.sleep(2.0)  # the scenes finish drawing (streamlines run in the background)
+        setup_s = time.perf_counter() - t_setup
+        ws_bytes = Counter()
+        stop = asyncio.Event()
+        errors: Counter = Counter()
 
-            async def viewer(info):
-                url = f"ws://127.0.0.1:{info['viser_port']}/"
-                try:
-                    async with websockets.connect(url, subprotocols=["viser-v1.1.1"], max_size=None) as ws:
-                        while not stop.is_set():
-                            try:
-                                msg = await asyncio.wait_for(ws.recv(), 0.5)
-                                ws_bytes[info["id"]] += len(msg)
-                            except TimeoutError:
-                                pass
-                except Exception as exc:  # noqa: BLE001
-                    errors[f"websocket {type(exc).__name__}"] += 1
+        async def viewer(info):
+            url = f"ws://127.0.0.1:{info['viser_port']}/"
+            try:
+                async with websockets.connect(url, subprotocols=["viser-v1.1.1"], max_size=None) as ws:
+                    while not stop.is_set():
+                        try:
+                            msg = await asyncio.wait_for(ws.recv(), 0.5)
+                            ws_bytes[info["id"]] += len(msg)
+                        except TimeoutError:
+                            pass
+            except Exception as exc:  # noqa: BLE001
+                errors[f"websocket {type(exc).__name__}"] += 1
 
-            errors: Counter = Counter()
-            lat: dict[str, list[float]] = defaultdict(list)
-            viewers = [asyncio.create_task(viewer(s)) for s in sessions]
+        lat: dict[str, list[float]] = defaultdict(list)
+        viewers = [asyncio.create_task(viewer(s)) for s in sessions]
+        await asyncio.sleep(1.0)
+        reads = 100 - args.edits - args.runs
+        mix = {"scenario": round(0.4 * reads), "field": round(0.32 * reads), "runs": round(0.28 * reads),
+               "edit": args.edits, "run": args.runs}
+        kinds = [k for k, w in mix.items() for _ in range(w)]
+        ids = [x["id"] for x in sessions]
+        rng = random.Random(0)
+        lag: list[float] = []
+        done_at: list[float] = []
+
+        async def one(kind, sid, x):
+            t0 = time.perf_counter()
+            err = None
+            try:
+                if kind == "scenario":
+                    status, _, _ = await http.request("GET", f"/api/sessions/{sid}/scenario")
+                elif kind == "field":
+                    status, _, _ = await http.request("GET", f"/api/sessions/{sid}/field?wait=false&size=48")
+                elif kind == "edit":
+                    status, _, _ = await http.request("PUT", f"/api/sessions/{sid}/obstacles/1",
+                                                      {"kind": "circle", "x": x, "y": 4.0, "r": 0.5})
+                elif kind == "runs":
+                    status, _, _ = await http.request("GET", f"/api/sessions/{sid}/runs")
+                else:
+                    status, _, _ = await http.request("POST", f"/api/sessions/{sid}/runs",
+                                                      {"controllers": [{"controller": "nadf"}], "duration": 20})
+                if status == 429 and kind == "run":
+                    err = "429 (cap, expected)"
+                elif status >= 400:
+                    err = str(status)
+            except (OSError, asyncio.IncompleteReadError, TimeoutError, ValueError) as exc:
+                err = type(exc).__name__
+            done_at.append(time.perf_counter())
+            lat[kind].append(done_at[-1] - t0)
+            if err:
+                errors[f"{kind} {err}"] += 1
+
+        n_req = int(args.rate * args.seconds)
+        if args.profile_server:
+            proc.send_signal(signal.SIGUSR2)
+        cpu0, my0 = cpu_s(proc.pid), time.process_time()
+        tasks = []
+        t_start = time.perf_counter()
+        for i in range(n_req):  # open loop: each request at its scheduled time, whatever the replies do
+            due = t_start + i / args.rate
+            delay = due - time.perf_counter()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            lag.append(time.perf_counter() - due)
+            tasks.append(asyncio.create_task(one(rng.choice(kinds), rng.choice(ids), round(rng.uniform(3.2, 4.8), 2))))
+        t_sent = time.perf_counter()
+        await asyncio.gather(*tasks)
+        wall = max(done_at) - t_start
+        server_cpu, client_cpu = cpu_s(proc.pid) - cpu0, time.process_time() - my0
+        rss1 = rss_mb(proc.pid)
+        if args.profile_server:
+            proc.send_signal(signal.SIGUSR1)
             await asyncio.sleep(1.0)
-            reads = 100 - args.edits - args.runs
-            mix = {"scenario": round(0.4 * reads), "field": round(0.32 * reads), "runs": round(0.28 * reads),
-                   "edit": args.edits, "run": args.runs}
-            ids = [x["id"] for x in sessions]
-            cpu0, my0 = cpu_s(proc.pid), time.process_time()
-            t_start = time.perf_counter()
-            loop = asyncio.get_running_loop()
-            with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-                futs = [loop.run_in_executor(pool, load_worker, base, ids, args.rate / args.workers, args.seconds, mix, k)
-                        for k in range(args.workers)]
-                for part in await asyncio.gather(*futs):
-                    for kind, dt, err in part:
-                        lat[kind].append(dt)
-                        if err:
-                            errors[f"{kind} {err}"] += 1
-            wall = time.perf_counter() - t_start
-            server_cpu, client_cpu = cpu_s(proc.pid) - cpu0, time.process_time() - my0
-            rss1 = rss_mb(proc.pid)
-            stop.set()
-            await asyncio.gather(*viewers)
-            health = (await http.get("/api/health")).json()
-            for s in sessions:
-                await http.delete(f"/api/sessions/{s['id']}")
-            rss2 = rss_mb(proc.pid)
+        stop.set()
+        await asyncio.gather(*viewers)
+        health = json.loads((await http.request("GET", "/api/health"))[2])
+        for s in sessions:
+            await http.request("DELETE", f"/api/sessions/{s['id']}")
+        await asyncio.sleep(1.0)
+        rss2 = rss_mb(proc.pid)
+        await http.close()
     finally:
         proc.terminate()
         try:
@@ -151,74 +331,35 @@ async def main_async(args) -> int:
             proc.kill()
 
     total = sum(len(v) for v in lat.values())
+    rate = total / wall
     print(f"machine: {platform.machine()} {os.cpu_count()} cores, python {platform.python_version()}, load {os.getloadavg()[0]:.1f}")
     print(f"mix: {args.edits}% obstacle edits, {args.runs}% run starts, the rest reads (scenario, field preview, run status)")
-    print(f"{args.clients} clients (session + viser websocket each), {total} requests in {wall:.1f} s "
-          f"= {total / wall:.1f} req/s (asked {args.rate}/s)")
+    print(f"{args.clients} clients (session + viser websocket each), {total} requests over {args.connections} keep-alive "
+          f"connections, sent in {t_sent - t_start:.1f} s (generator behind schedule: p50 {pct(lag, 50) * 1e3:.1f} ms, "
+          f"max {max(lag) * 1e3:.0f} ms)")
+    print(f"achieved: {total} replies in {wall:.1f} s (first send -> last reply) = {rate:.1f} req/s, asked "
+          f"{args.rate:g} req/s: {'reached' if rate >= 0.98 * args.rate else 'NOT reached'} ({100 * rate / args.rate:.0f} %)")
     print(f"setup: {args.clients} sessions solved and drawn in {setup_s:.1f} s (before the load phase)")
     print(f"baseline idle GET /api/health: p50 {statistics.median(idle) * 1e3:.1f} ms")
-    print(f"{'kind':<9} {'n':>5} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8} {'max ms':>8} {'p50/idle':>9}")
+    print(f"{'kind':<9} {'n':>5} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8} {'p50/idle':>9}")
     for kind, xs in sorted(lat.items()):
-        print(f"{kind:<9} {len(xs):>5} {pct(xs, 50) * 1e3:>8.1f} {pct(xs, 90) * 1e3:>8.1f} {pct(xs, 99) * 1e3:>8.1f} "
+        print(f"{kind:<9} {len(xs):>5} {pct(xs, 50) * 1e3:>8.1f} {pct(xs, 95) * 1e3:>8.1f} {pct(xs, 99) * 1e3:>8.1f} "
               f"{max(xs) * 1e3:>8.1f} {pct(xs, 50) / statistics.median(idle):>9.1f}")
     print(f"CPU during the load phase: server {server_cpu:.1f} s ({1e3 * server_cpu / max(total, 1):.1f} ms/request), "
-          f"viewer process {client_cpu:.1f} s, wall {wall:.1f} s on {os.cpu_count()} cores shared with other work")
+          f"generator + viewers (one process) {client_cpu:.1f} s ({1e3 * client_cpu / max(total, 1):.2f} ms/request), "
+          f"wall {wall:.1f} s on {os.cpu_count()} cores shared with other work")
     print(f"errors: {dict(errors) or 'none'}")
     print(f"websocket bytes received: total {sum(ws_bytes.values()) / 1e6:.1f} MB, "
           f"{sum(1 for s in sessions if ws_bytes[s['id']] > 0)}/{len(sessions)} viewers got scene data")
     print(f"server RSS: {rss0:.0f} MB idle -> {rss1:.0f} MB under load -> {rss2:.0f} MB after closing the sessions")
     print(f"server health at the end: {health}")
     log.seek(0)
-    tracebacks = log.read().count("Traceback")
-    print(f"server log: {tracebacks} tracebacks")
+    text = log.read()
+    print(f"server log: {text.count('Traceback')} tracebacks")
+    if args.profile_server and "--- server samples" in text:
+        print(text[text.index("--- server samples"):].rstrip())
     hard = {k: v for k, v in errors.items() if "expected" not in k}
     return 1 if hard else 0
-
-
-def load_worker(base: str, ids: list[str], rate: float, seconds: float, mix: dict, seed: int) -> list:
-    """One load process: ``rate`` requests/s for ``seconds`` from a thread pool over keep-alive
-    connections; returns ``[(kind, latency_s, error or None), ...]``."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    import httpx
-
-    rng = random.Random(seed)
-    kinds = [k for k, w in mix.items() for _ in range(w)]
-    http = httpx.Client(base_url=base, timeout=60, limits=httpx.Limits(max_connections=32))
-
-    def one(kind, sid, x):
-        t0 = time.perf_counter()
-        err = None
-        try:
-            if kind == "scenario":
-                r = http.get(f"/api/sessions/{sid}/scenario")
-            elif kind == "field":
-                r = http.get(f"/api/sessions/{sid}/field", params={"wait": "false", "size": 48})
-            elif kind == "edit":
-                r = http.put(f"/api/sessions/{sid}/obstacles/1", json={"kind": "circle", "x": x, "y": 4.0, "r": 0.5})
-            elif kind == "runs":
-                r = http.get(f"/api/sessions/{sid}/runs")
-            else:
-                r = http.post(f"/api/sessions/{sid}/runs", json={"controllers": [{"controller": "nadf"}], "duration": 20})
-            if r.status_code == 429 and kind == "run":
-                err = "429 (cap, expected)"
-            elif r.status_code >= 400:
-                err = str(r.status_code)
-        except httpx.HTTPError as exc:
-            err = type(exc).__name__
-        return kind, time.perf_counter() - t0, err
-
-    with ThreadPoolExecutor(24) as ex:
-        futs = []
-        t0 = time.perf_counter()
-        for i in range(int(rate * seconds)):
-            delay = t0 + i / rate - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
-            futs.append(ex.submit(one, rng.choice(kinds), rng.choice(ids), round(rng.uniform(3.2, 4.8), 2)))
-        out = [f.result() for f in futs]
-    http.close()
-    return out
 
 
 def main() -> int:
@@ -226,7 +367,8 @@ def main() -> int:
     ap.add_argument("--clients", type=int, default=20)
     ap.add_argument("--rate", type=float, default=100.0, help="API requests per second")
     ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--workers", type=int, default=4, help="load-generating processes")
+    ap.add_argument("--connections", type=int, default=32, help="keep-alive HTTP connections of the generator")
+    ap.add_argument("--profile-server", action="store_true", help="sample the server's threads, print the hot functions")
     ap.add_argument("--edits", type=int, default=5, help="percent of requests that move an obstacle (each re-solves)")
     ap.add_argument("--runs", type=int, default=1, help="percent of requests that start a comparison run")
     return asyncio.run(main_async(ap.parse_args()))

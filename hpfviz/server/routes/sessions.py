@@ -54,12 +54,10 @@ def delete_session(request: Request, sid: str):
 
 # ------------------------------------------------------------------------------ scenario
 @router.get("/sessions/{sid}/scenario", response_model=Scenario)
-async def get_scenario(request: Request, sid: str, response: Response):
+async def get_scenario(request: Request, sid: str):
     """The session's scenario, exactly as a scenario file (header ``X-Revision``)."""
-    s = session_of(request, sid)
-    with s.lock:
-        response.headers["X-Revision"] = str(s.revision)
-        return s.scenario
+    rev, data = session_of(request, sid).scenario_json()  # encoded once per revision
+    return Response(data, media_type="application/json", headers={"X-Revision": str(rev)})
 
 
 @router.put("/sessions/{sid}/scenario", response_model=EditResult)
@@ -137,11 +135,11 @@ async def field_preview(
             rev, field = s.field_revision, s.field
         if field is None:
             return {"revision": rev, "ready": False, "error": s.field_error}
-    with s.lock:  # a road scenario shows the analytic field its runs use (Session.shown_field)
-        shown = s.shown_field if s.field is field and s.shown_field is not None else field
-    out = await run_in_threadpool(engine.field_preview, shown, max_side=size, arrows_side=arrows)
-    out.update(revision=rev, ready=True, error=None, stats=engine.field_json(field))
-    return out
+    # computed and encoded once per field and size (a road scenario shows its own field)
+    data = s.field_preview_json(rev, field, size, arrows, compute=False)
+    if data is None:
+        data = await run_in_threadpool(s.field_preview_json, rev, field, size, arrows)
+    return Response(data, media_type="application/json")
 
 
 # -------------------------------------------------------------------------------- events

@@ -83,7 +83,8 @@ def main(argv=None) -> int:
 
     print("machine:", machine())
     print("warming up the compiled kernels ...", flush=True)
-    solve_field(scenario("cluttered", 64), method="gmg")
+    for kind in ("cluttered", "maze"):  # every compiled kernel (a 256^2 hierarchy has all the level kinds)
+        solve_field(scenario(kind, 256), method="gmg")
     print(f"{'layout':10} {'n':>5} {'solver':7} {'time [s]':>10} {'iters':>7} {'residual':>9} {'SOR/this':>9}  note")
     sor_sweeps_256: dict[str, int] = {}
     for kind in args.layouts:

@@ -7,6 +7,8 @@ Each field can be set from an environment variable with the ``HPFVIZ_`` prefix (
 
 from __future__ import annotations
 
+import sys
+import sysconfig
 from pathlib import Path
 
 from pydantic import Field
@@ -14,8 +16,21 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from .. import limits
 
-#: The page's files (``web/`` beside the package in a source checkout).
-DEFAULT_WEB_DIR = Path(__file__).resolve().parents[2] / "web"
+#: The page's files (``web/`` beside the package in a source checkout, else the wheel's copy).
+def _default_web_dir() -> Path:
+    """The checkout's ``web/`` (editable install, tests), else the copy a wheel installs under
+    ``<prefix>/share/hpfviz/web`` (pyproject ``[tool.setuptools.data-files]``)."""
+    checkout = Path(__file__).resolve().parents[2] / "web"
+    if (checkout / "index.html").is_file():
+        return checkout
+    for prefix in (sys.prefix, sys.base_prefix, sysconfig.get_path("data")):
+        installed = Path(prefix) / "share" / "hpfviz" / "web"
+        if (installed / "index.html").is_file():
+            return installed
+    return checkout
+
+
+DEFAULT_WEB_DIR = _default_web_dir()
 
 
 class ServerSettings(BaseSettings):

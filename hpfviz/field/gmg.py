@@ -171,7 +171,6 @@ def _coarsen(m, dg, cx, cy, mc, dgc, cxc, cyc):
     """Galerkin coarsening over 2x2 blocks (see the module doc): block mask, summed coupling to
     fixed cells, summed conductances of the fine faces on each coarse face (outer faces 0)."""
     ny, nx = m.shape
-    Ny, Nx = mc.shape
     for j in range(ny):
         for i in range(nx):
             if m[j, i]:

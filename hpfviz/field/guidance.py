@@ -226,11 +226,14 @@ def sample_reflected(g: np.ndarray, free: np.ndarray, h: float, points: np.ndarr
 
 
 def add_ghosts(g: np.ndarray, domain: np.ndarray) -> np.ndarray:
-    """Fill non-domain cells next to the domain with ghost vectors ``(ny, nx, 2)``: the mean of
-    the free 4-neighbours' vectors with the component normal to the shared face reflected
-    (diagonal-only cells reflect both).  Plain bilinear sampling of the result then has zero
-    normal component on every wall face of walls at least two cells thick; for one-cell walls
-    the two sides share the ghost, which :func:`sample_reflected` avoids.  One compiled pass."""
+    """Fill non-domain cells next to the domain with ghost vectors ``(ny, nx, 2)``: x from the
+    free left/right neighbours, y from the lower/upper ones, each with the neighbour's normal
+    magnitude pointing out of the wall toward it; a component with no such neighbour takes
+    the tangential mean of the others (diagonal-only cells point out along both axes).  Plain
+    bilinear sampling of the result then has no flow into any wall face of walls at least two
+    cells thick, inside corners included, and leads back out from inside a wall; for one-cell
+    walls the two sides share the ghost, which :func:`sample_reflected` avoids.  One compiled
+    pass."""
     out = np.ascontiguousarray(g, dtype=float).copy()
     _add_ghosts_kernel(np.ascontiguousarray(g, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_), out)
     return out
@@ -243,21 +246,35 @@ def _add_ghosts_kernel(g, domain, out):
         for ix in range(nx):
             if domain[iy, ix]:
                 continue
-            ax = 0.0; ay = 0.0; c = 0
+            # x component from the free neighbours across a vertical face, y from those across
+            # a horizontal one; a component with no such neighbour takes the tangential mean
+            # of the others.  The normal component has the neighbour's magnitude and points
+            # out of the wall, toward that neighbour: along the face the sampled normal flow
+            # is then 0 where the free side runs into the wall and unchanged where it leaves,
+            # and inside the wall the flow always leads back out.  (A plain reflected mean of
+            # all neighbours gave inside corners a ghost carrying the flow round the corner
+            # *into* the wall, and reflection pulled a robot that crossed a face by an RK4 step
+            # further in: the kinematic sim cut up to 0.1 m into obstacles.)
+            nxr = 0.0; txr = 0.0; cxn = 0  # across vertical faces: normal (x), tangential (y)
+            nyr = 0.0; tyr = 0.0; cyn = 0  # across horizontal faces: normal (y), tangential (x)
             if ix + 1 < nx and domain[iy, ix + 1]:
-                ax -= g[iy, ix + 1, 0]; ay += g[iy, ix + 1, 1]; c += 1
+                nxr += abs(g[iy, ix + 1, 0]); txr += g[iy, ix + 1, 1]; cxn += 1
             if ix - 1 >= 0 and domain[iy, ix - 1]:
-                ax -= g[iy, ix - 1, 0]; ay += g[iy, ix - 1, 1]; c += 1
+                nxr -= abs(g[iy, ix - 1, 0]); txr += g[iy, ix - 1, 1]; cxn += 1
             if iy + 1 < ny and domain[iy + 1, ix]:
-                ax += g[iy + 1, ix, 0]; ay -= g[iy + 1, ix, 1]; c += 1
+                nyr += abs(g[iy + 1, ix, 1]); tyr += g[iy + 1, ix, 0]; cyn += 1
             if iy - 1 >= 0 and domain[iy - 1, ix]:
-                ax += g[iy - 1, ix, 0]; ay -= g[iy - 1, ix, 1]; c += 1
-            if c == 0:
-                for dy in (-1, 1):
-                    for dx in (-1, 1):
-                        jy, jx = iy + dy, ix + dx
-                        if 0 <= jy < ny and 0 <= jx < nx and domain[jy, jx]:
-                            ax -= g[jy, jx, 0]; ay -= g[jy, jx, 1]; c += 1
+                nyr -= abs(g[iy - 1, ix, 1]); tyr += g[iy - 1, ix, 0]; cyn += 1
+            if cxn > 0 or cyn > 0:
+                out[iy, ix, 0] = nxr / cxn if cxn > 0 else tyr / cyn
+                out[iy, ix, 1] = nyr / cyn if cyn > 0 else txr / cxn
+                continue
+            ax = 0.0; ay = 0.0; c = 0
+            for dy in (-1, 1):
+                for dx in (-1, 1):
+                    jy, jx = iy + dy, ix + dx
+                    if 0 <= jy < ny and 0 <= jx < nx and domain[jy, jx]:  # outward: toward it
+                        ax += dx * abs(g[jy, jx, 0]); ay += dy * abs(g[jy, jx, 1]); c += 1
             if c > 0:
                 out[iy, ix, 0] = ax / c
                 out[iy, ix, 1] = ay / c

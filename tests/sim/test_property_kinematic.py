@@ -12,13 +12,12 @@ obstacles, so they are inflated by the cell half-diagonal h/sqrt(2) (the scenari
 *along* walls (NOTES 1), and RK4 steps across the kinks of the bilinear field then graze them:
 a strict clearance < 0 does occur, at sub-millimetre depths (4.4 mm without the inflation).
 The property asserted: no trajectory point deeper than 2 % of a cell (2 mm) inside an
-obstacle's exact geometry.  The outer border is tested apart (``test_border_cells``, xfail):
-there the current field engine lets the flow cross the world's edge by up to ~3 mm.  The last
-test shows the check failing for an under-damped law.
+obstacle's exact geometry.  Starts on the border ring are tested apart (``test_border_cells``,
+min clearance over 12 layouts 11.9 mm).  The last test shows the check failing for an
+under-damped law.
 """
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
@@ -72,10 +71,11 @@ def test_kinematic_never_collides(seed, n):
         assert depth > -GRAZE_M, (seed, n, depth)
 
 
-@pytest.mark.xfail(reason="field engine: near the outer border the flow can cross the world's edge by a few "
-                   "mm (clamped sampling at the border; reported to the field engineer)", strict=False)
 def test_border_cells():
-    worst = 0.0
+    """Every free cell of the border ring as a start: no run ends inside a wall or an obstacle
+    (the worst were corner cuts of up to 4.9 mm, before the sim's ghost vectors pointed out
+    of the walls: hpfviz.field.guidance.add_ghosts)."""
+    worst = np.inf
     for seed in range(12):
         sc, _ = layout(seed, seed % 5)
         try:
@@ -89,7 +89,7 @@ def test_border_cells():
         b = simulate_batch(sc, np.column_stack([(ix + 0.5) * H, (iy + 0.5) * H]),
                            [("kinematic", {"scaling": "unit", "a": 0.5})], field=field, duration=10.0, dt=0.01)
         worst = min(worst, b.min_clearance_m.min())
-    assert worst > -GRAZE_M
+    assert worst > 0.0, worst
 
 
 def test_the_property_can_fail():

@@ -6,13 +6,13 @@ rectangles and disks in a 3 m x 3 m world on a 30 x 30 grid (h = 0.1 m); start a
 random free points; layouts the scenario rejects (start/goal blocked or disconnected) are
 skipped.
 
-What holds, measured (40 seeds, 9 starts each, two scalings): the field sees rasterised
-obstacles, so they are inflated by the cell half-diagonal h/sqrt(2) (the scenario's
-``field.inflate``: every cell an exact shape touches is then blocked).  Neumann paths run
-*along* walls (NOTES 1), and RK4 steps across the kinks of the bilinear field then graze them:
-a strict clearance < 0 does occur, at sub-millimetre depths (4.4 mm without the inflation).
-The property asserted: no trajectory point deeper than 2 % of a cell (2 mm) inside an
-obstacle's exact geometry.  Starts on the border ring are tested apart (``test_border_cells``,
+What holds, measured: the field sees rasterised obstacles, so they are inflated by the cell
+half-diagonal h/sqrt(2) (the scenario's ``field.inflate``: every cell an exact shape touches is
+then blocked).  Neumann paths run *along* walls (NOTES 1); since the sim's ghost vectors point
+out of the walls (:func:`hpfviz.field.guidance.add_ghosts`) no step crosses into one: over 111
+random layouts x 13 starts x 2 scalings the worst clearance was +7.9 mm (before: grazing at
+sub-millimetre depths, up to 4.9 mm at inside corners).  The property asserted: every
+trajectory point strictly outside every obstacle's exact geometry.  Starts on the border ring are tested apart (``test_border_cells``,
 min clearance over 12 layouts 11.9 mm).  The last test shows the check failing for an
 under-damped law.
 """
@@ -68,7 +68,7 @@ def test_kinematic_never_collides(seed, n):
     if shapes:  # obstacles: the exact geometry; the outer border is test_border_cells' matter
         p = b.trajectories.reshape(-1, 2)
         depth = np.min([s.signed_distance(p) for s in shapes])
-        assert depth > -GRAZE_M, (seed, n, depth)
+        assert depth > 0.0, (seed, n, depth)
 
 
 def test_border_cells():

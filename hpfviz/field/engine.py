@@ -223,7 +223,7 @@ def _solve(
     warm: Field | None = None,
     progress=None,
     flatness: str = "relative",
-    start_outflow: bool = False,
+    start_outflow: bool = True,
     goal_point: bool = False,
 ) -> Field:
     """Solve the HPF of a layout.
@@ -235,14 +235,14 @@ def _solve(
     h/2: the containing cell); ``regions`` NAHPF directional regions (objects with x, y, w, h,
     direction_deg, strength); ``warm`` a previous Field (initial guess / factor reuse);
     ``progress(iteration, residual)`` optional callback; ``flatness`` 'relative' (nested
-    relative re-solves, :mod:`hpfviz.field.flatness`) or 'none'; ``start_outflow`` (off by
-    default, see the note below) removes the start singularity: the start set covers the start
-    point's bilinear stencil and its cells carry the outflow direction
-    (:func:`~hpfviz.field.problem.terminal_sets`, :func:`~hpfviz.field.guidance.start_descent`),
-    so a robot at rest at the start moves toward the goal from its first step.  (Off by
-    default because the apf-trap preset's "kinematic goes around" result relies on the
-    singular start: with the true outflow its start streamline runs into the U's stagnation
-    point, NOTES §1.  Not applied with NAHPF regions.)  ``goal_point`` makes
+    relative re-solves, :mod:`hpfviz.field.flatness`) or 'none'; ``start_outflow`` (default on)
+    removes the start singularity: the start set covers the start point's bilinear stencil and
+    its cells carry the outflow direction (:func:`~hpfviz.field.problem.terminal_sets`,
+    :func:`~hpfviz.field.guidance.start_descent`), so a robot at rest at the start moves toward
+    the goal from its first step.  (Without it, a start off a cell centre samples the source's
+    neighbours, which all point *away* from it: in the empty room NADF from random starts ran
+    away first and 2 of 12 collided.  A start at a cell centre keeps its single cell and its
+    solved vector.  Not applied with NAHPF regions.)  ``goal_point`` makes
     :meth:`Field.guidance` lead to the goal point rather than its cell (see there).
     """
     from ..errors import UserError

@@ -5,7 +5,7 @@ smooth orientation, but at about 1e-6 m/s: arriving would take ~8e6 s of simulat
 fixed-step sim only shows the start, and the path claim is checked with a stiff adaptive
 integrator (LSODA) on the simulator's own closed loop (``Context.deriv``) over the first 1e6 s.
 The practical set arrives at a useful speed without collision; with the paper's heading gain
-k_theta = 1 at that speed the robot leaves the path and ends at an obstacle (NOTES section 4).
+k_theta = 1 at 0.75 m/s the robot leaves the path and ends at an obstacle (NOTES section 4).
 """
 
 import numpy as np
@@ -51,14 +51,18 @@ def test_practical_set_arrives_without_collision(room):
 
 
 def test_practical_speed_with_the_papers_heading_gain_runs_into_an_obstacle(room):
-    """NOTES 4: at a practical speed with k_theta = 1 the robot leaves the path and ends at an
-    obstacle: it collides, or (where the guidance reflects off the wall) stalls against it."""
+    """NOTES 4: at a practical speed (0.75 m/s) with k_theta = 1 the robot leaves the path and
+    ends at an obstacle: it collides, or (where the guidance leads off the wall) stalls against
+    it; the practical heading gain at the same speed arrives."""
     sc, field = room
-    params = {**PARAM_SETS["practical"], "k_theta": PARAM_SETS["paper"]["k_theta"]}
-    run = simulate(sc, "dd-joint", params, field=field, duration=60.0, dt=2 * DT)
+    fast = {**PARAM_SETS["practical"], "a": 1.5}
+    run = simulate(sc, "dd-joint", {**fast, "k_theta": PARAM_SETS["paper"]["k_theta"]}, field=field,
+                   duration=60.0, dt=2 * DT)
     assert run.status != "reached"
     assert run.status == "collided" or any(e["kind"] == "stalled" for e in run.events)
-    assert run.metrics["min_clearance_m"] < 0.15
+    assert run.metrics["min_clearance_m"] < 0.15 and run.metrics["max_deviation_m"] > 0.8
+    ok = simulate(sc, "dd-joint", fast, field=field, duration=60.0, dt=2 * DT)
+    assert ok.status == "reached" and ok.metrics["min_clearance_m"] > 0.3
 
 
 def test_papers_set_crawls_and_turns_smoothly_onto_the_guidance(room):

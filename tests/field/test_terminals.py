@@ -56,3 +56,17 @@ def test_default_field_unchanged_at_a_centred_start():
     a, b = solve_field(sc), solve_field(sc, start_outflow=True)
     assert np.array_equal(a.start_cells, b.start_cells)
     assert np.allclose(a.descent, b.descent, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("start", [(3.355, 0.51), (3.054, 1.115), (2.623, 3.053), (2.729, 1.444)])
+def test_default_field_sends_nadf_from_any_start_to_the_goal(start):
+    """The outflow start is the default: from these off-centre starts of the empty room the
+    singular start sent NADF away first (paths 1.7-2.3x the straight line) or into a wall (the
+    first two)."""
+    sc = hpfviz.load_scenario("empty")
+    sc.start = list(start)
+    field = solve_field(sc)
+    r = simulate(sc, "nadf", field=field, duration=60.0)
+    assert r.status == "reached" and not r.metrics["collided"]
+    straight = float(np.linalg.norm(np.subtract(sc.goal, sc.start)))
+    assert r.metrics["path_length_m"] < 1.35 * straight  # measured 1.17-1.26 (singular start: 1.7-2.3)

@@ -14,6 +14,14 @@ def trap():
     return sc, solve_field(sc)
 
 
+def test_nadf_lesson_of_the_preset(trap):
+    """The preset's Neumann lesson: raw K = 2 grazes the arm and collides, the unit field reaches."""
+    sc, field = trap
+    raw = simulate(sc, "nadf", field=field, duration=120.0, dt=0.02)
+    unit = simulate(sc, "nadf", {"scaling": "unit"}, field=field, duration=120.0, dt=0.02)
+    assert raw.status == "collided" and unit.status == "reached" and not unit.metrics["collided"]
+
+
 def test_apf_stalls_in_the_local_minimum(trap):
     sc, field = trap
     r = simulate(sc, "apf", field=field, duration=20.0, dt=0.02)
@@ -26,10 +34,14 @@ def test_apf_stalls_in_the_local_minimum(trap):
 
 
 def test_kinematic_hpf_goes_around(trap):
+    """No local minimum: the gradient flow turns before the U's mouth and passes over its upper
+    arm (Neumann paths run close along walls: ~0.09 m at the arm's tip)."""
     sc, field = trap
     r = simulate(sc, "kinematic", {"scaling": "unit", "a": 0.5}, field=field, duration=120.0, dt=0.02)
-    assert r.status == "reached" and r.metrics["min_clearance_m"] > 0.5
-    assert r.positions[:, 1].max() > 7.0 or r.positions[:, 1].min() < 3.0  # it left the U's corridor
+    assert r.status == "reached" and r.metrics["min_clearance_m"] > 0.05
+    p = r.positions
+    assert p[:, 1].max() > 7.0  # over the upper arm (7.0 m is its top)
+    assert not ((p[:, 0] > 4.0) & (p[:, 0] < 6.0) & (p[:, 1] > 3.3) & (p[:, 1] < 6.7)).any()  # never in the U
     raw = simulate(sc, "kinematic", field=field, duration=300.0, dt=0.02)
     assert raw.status == "reached"
 

@@ -8,26 +8,16 @@ room (|grad V| ~ 1e-11 /m at the start), which is why hpfviz applies a flatness 
 Run: python examples/01_neumann_vs_dirichlet.py [--quick] [--out DIR]
 """
 
-import argparse
-import os
-import tempfile
-from pathlib import Path
-
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from _common import example_args  # noqa: E402  # --quick / --out, shared by the examples
 import hpfviz  # noqa: E402
 
-ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-ap.add_argument("--quick", action="store_true", help="small and fast (also HPFVIZ_QUICK=1)")
-ap.add_argument("--out", help="directory for the figure (default: a temporary directory)")
-args = ap.parse_args()
-quick = args.quick or os.environ.get("HPFVIZ_QUICK") == "1"
-out = Path(args.out or tempfile.mkdtemp(prefix="hpfviz-01-"))
-out.mkdir(parents=True, exist_ok=True)
+quick, out = example_args(__doc__)
 
 room = hpfviz.load_scenario("paper-room")
 if quick:  # a coarser grid (0.1 m cells) solves in a fraction of the time

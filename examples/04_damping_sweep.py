@@ -7,26 +7,16 @@ B = 1 / 2.5 / 5 at K = 4).
 Run: python examples/04_damping_sweep.py [--quick] [--out DIR]
 """
 
-import argparse
-import os
-import tempfile
-from pathlib import Path
-
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from _common import example_args  # noqa: E402  # --quick / --out, shared by the examples
 import hpfviz  # noqa: E402
 
-ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-ap.add_argument("--quick", action="store_true", help="small and fast (also HPFVIZ_QUICK=1)")
-ap.add_argument("--out", help="directory for the figure (default: a temporary directory)")
-args = ap.parse_args()
-quick = args.quick or os.environ.get("HPFVIZ_QUICK") == "1"
-out = Path(args.out or tempfile.mkdtemp(prefix="hpfviz-04-"))
-out.mkdir(parents=True, exist_ok=True)
+quick, out = example_args(__doc__)
 
 sc = hpfviz.load_scenario("paper-room")
 field = hpfviz.solve_field(sc)

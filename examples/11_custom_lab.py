@@ -10,12 +10,8 @@ the new layout, re-solves and re-runs.  A PNG summary (potential + both paths) i
 Run: python examples/11_custom_lab.py [--quick] [--out DIR]   (open the printed URL; Ctrl-C stops)
 """
 
-import argparse
-import os
-import tempfile
 import threading
 import time
-from pathlib import Path
 
 import matplotlib
 
@@ -24,17 +20,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import viser
 
+from _common import example_args  # --quick / --out, shared by the examples
 import hpfviz
 from hpfviz.errors import format_validation_error
 from hpfviz.server.scene import LabScene
 
-ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-ap.add_argument("--quick", action="store_true", help="small and fast, exit at once (also HPFVIZ_QUICK=1)")
-ap.add_argument("--out", help="directory for the figure (default: a temporary directory)")
-args = ap.parse_args()
-quick = args.quick or os.environ.get("HPFVIZ_QUICK") == "1"
-out = Path(args.out or tempfile.mkdtemp(prefix="hpfviz-11-"))
-out.mkdir(parents=True, exist_ok=True)
+quick, out = example_args(__doc__, quick_help="small and fast, exit at once")
 
 scenario = hpfviz.load_scenario("empty" if quick else "paper-room")
 RUNS = [  # (run id, controller, parameters, colour)

@@ -11,23 +11,15 @@ Teaches also: a batch over several processes needs the script's ``if __name__ ==
 Run: python examples/12_real_map_batch.py [--quick] [--out DIR]
 """
 
-import argparse
-import os
-import tempfile
 from pathlib import Path
 
+from _common import example_args  # --quick / --out, shared by the examples
 from hpfviz.batch import plan, run_batch, success_map
 from hpfviz.scenario.maps import load_map, scenario_from_scen
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="small and fast (also HPFVIZ_QUICK=1)")
-    ap.add_argument("--out", help="directory for the figures (default: a temporary directory)")
-    args = ap.parse_args()
-    quick = args.quick or os.environ.get("HPFVIZ_QUICK") == "1"
-    out = Path(args.out or tempfile.mkdtemp(prefix="hpfviz-ex-"))
-    out.mkdir(parents=True, exist_ok=True)
+    quick, out = example_args(__doc__)
 
     shared = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
     if (shared / "random-32-32-20.map").is_file():

@@ -203,12 +203,14 @@ def solve_linear(method: str, A, b, x0=None, *, tol=1e-10, idx=None, progress=No
 class TerminalSolver:
     """Sparse LU of the *terminal-independent* matrix, reused when only the start/goal move.
 
-    NOTES §1b.  Neumann: the graph Laplacian L of the domain grounded at one cell r (row and
-    column r removed; nonsingular on a connected domain).  Dirichlet: the Laplacian with the
-    wall ghosts at V = 1 and every domain cell unknown.  For terminal cells T held at values
-    b_T, V solves ``L V = sum_k q_k e_k`` (+ the wall term) with unknown injected currents q:
-    ``V = V0 + W q (+ c)`` with ``W = L^-1 E_T`` (|T| triangular solves), and the small system
-    ``W_TT q (+ c 1) = b_T - V0_T`` (Neumann adds ``sum q = 0``).  Exact, no refactorisation:
+    NOTES §1b.  Neumann: the graph Laplacian L of the domain grounded at one cell of each of
+    its connected components (the domain is every cell connected to *some* goal cell, so a goal
+    disk across a thin wall gives several; their rows and columns removed, L is nonsingular).
+    Dirichlet: the Laplacian with the wall ghosts at V = 1 and every domain cell unknown.  For
+    terminal cells T held at values b_T, V solves ``L V = sum_k q_k e_k`` (+ the wall term)
+    with unknown injected currents q: ``V = V0 + W q (+ c_component)`` with ``W = L^-1 E_T``
+    (|T| triangular solves), and the small system ``W_TT q (+ C c) = b_T - V0_T`` (Neumann adds
+    one floating constant and ``sum q = 0`` per component).  Exact, no refactorisation:
     dragging the goal costs |T| pairs of triangular solves instead of a new LU.
     """
 
@@ -224,9 +226,12 @@ class TerminalSolver:
         self.idx = idx
         self.n = A.shape[0]
         if self.neumann:
-            keep = np.arange(1, self.n)
-            self.ground = 0
-            self.lu = spd_lu(A[keep][:, keep])
+            from scipy.sparse.csgraph import connected_components
+
+            self.ncomp, self.comp = connected_components(A, directed=False)
+            grounds = np.unique(self.comp, return_index=True)[1]  # first cell of each component
+            self.keep = np.setdiff1d(np.arange(self.n), grounds)
+            self.lu = spd_lu(A[self.keep][:, self.keep]) if self.keep.size else None
             self.v0 = np.zeros(self.n)
         else:
             self.lu = spd_lu(A)
@@ -248,7 +253,8 @@ class TerminalSolver:
         E[cols, np.arange(len(cols))] = 1.0
         if self.neumann:
             out = np.zeros_like(E)
-            out[1:] = self.lu.solve(E[1:]) if len(cols) else E[1:]
+            if len(cols) and self.lu is not None:
+                out[self.keep] = self.lu.solve(E[self.keep])
             return out
         return self.lu.solve(E) if len(cols) else E
 
@@ -260,12 +266,17 @@ class TerminalSolver:
         WTT = Wc[T]
         m = len(T)
         if self.neumann:
-            K = np.zeros((m + 1, m + 1))
+            comps = np.unique(self.comp[T])  # components holding terminals (all of them, here)
+            C = (self.comp[T][:, None] == comps[None, :]).astype(float)  # terminal -> its component
+            p = len(comps)
+            K = np.zeros((m + p, m + p))
             K[:m, :m] = WTT
-            K[:m, m] = 1.0
-            K[m, :m] = 1.0
-            rhs = np.concatenate([bT, [0.0]])
+            K[:m, m:] = C
+            K[m:, :m] = C.T
+            rhs = np.concatenate([bT, np.zeros(p)])
             sol = np.linalg.solve(K, rhs)
-            return Wc @ sol[:m] + sol[m]
+            const = np.zeros(self.ncomp)
+            const[comps] = sol[m:]
+            return Wc @ sol[:m] + const[self.comp]
         q = np.linalg.solve(WTT, bT - self.v0[T])
         return self.v0 + Wc @ q

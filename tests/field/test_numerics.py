@@ -163,3 +163,34 @@ def test_gmg_iterations_stay_low_when_walls_are_thin_at_coarse_scales(monkeypatc
         assert f.info.iterations <= 20
     else:
         assert f.info.iterations > 30  # documents why the guard exists
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+def test_direct_solver_with_a_goal_disk_across_a_thin_wall(bc):
+    """The goal disk reaches both sides of a one-cell wall, so the domain (cells connected to
+    some goal cell) has two components: the direct solver grounds each (it raised 'Factor is
+    exactly singular' when it grounded only one), agrees with gmg, and a goal drag reuses it."""
+    g = Grid(nx=40, ny=30, resolution=0.1)
+    b = np.zeros((30, 40), dtype=bool)
+    b[:, 20] = True  # a wall splitting the room in two
+    start, goal = (0.55, 1.55), (2.05, 1.55)  # the goal sits on the wall: its disk covers both sides
+    ref = solve(b, g, start, goal, bc=bc, method="gmg", tol=1e-12, terminal_radius=0.25, flatness="none")
+    d = solve(b, g, start, goal, bc=bc, method="direct", terminal_radius=0.25, flatness="none")
+    assert (ref.goal_cells[:, :20].any() and ref.goal_cells[:, 21:].any())
+    assert np.isfinite(ref.potential[:, 25]).all()  # the far side is in the domain
+    assert np.nanmax(np.abs(d.potential - ref.potential)) <= 1e-9
+    moved = solve(b, g, start, (2.05, 1.05), bc=bc, method="direct", warm=d, terminal_radius=0.25, flatness="none")
+    fresh = solve(b, g, start, (2.05, 1.05), bc=bc, method="gmg", tol=1e-12, terminal_radius=0.25, flatness="none")
+    assert moved.info.reused_factor and np.nanmax(np.abs(moved.potential - fresh.potential)) <= 1e-9
+
+
+def test_direct_solver_with_an_isolated_goal_cell():
+    """Found by fuzzing gmg against direct: a goal disk whose far cell is walled in alone (its
+    matrix row is all zero once grounded elsewhere: 'Factor is exactly singular')."""
+    g = Grid(nx=2, ny=3, resolution=0.1)
+    b = np.array([[0, 0], [1, 1], [1, 0]], dtype=bool)  # rows bottom to top
+    f = solve(b, g, (0.05, 0.05), (0.15, 0.25), method="direct", terminal_radius=0.2, flatness="none")
+    ref = solve(b, g, (0.05, 0.05), (0.15, 0.25), method="gmg", terminal_radius=0.2, flatness="none")
+    assert f.goal_cells[0, 1] and f.goal_cells[2, 1]  # both sides of the wall
+    assert np.allclose(f.potential, ref.potential, equal_nan=True)
+    assert f.potential[0, 0] == 1.0 and f.potential[0, 1] == 0.0 and f.potential[2, 1] == 0.0

@@ -135,7 +135,12 @@ def jacobi_radius(A, D) -> float:
     import pyamg
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1, user_api="blas"):
+    import warnings
+
+    with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+        # lobpcg warns when it stops at ~1e-9 short of its 1e-9 tolerance: an omega estimate
+        # needs nowhere near that (rho_J to ~1e-9 moves omega by ~1e-5), so not the user's concern
+        warnings.simplefilter("ignore", UserWarning)
         ml = pyamg.smoothed_aggregation_solver(S.tocsr(), symmetry="hermitian", max_coarse=500)
         rng = np.random.default_rng(0)
         X = rng.random((n, 2))

@@ -94,11 +94,14 @@ def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarr
     h = grid.resolution
     for raw in shapes:
         s = inflate_shape(raw, inflate)
+        # bounds clipped to just outside the grid first: a huge (or infinite) shape must not
+        # overflow the integer conversion
         x0, y0, x1, y1 = s.bounds
-        i0 = max(0, int(np.floor(x0 / h - 0.5)))
-        i1 = min(grid.nx - 1, int(np.ceil(x1 / h - 0.5)))
-        j0 = max(0, int(np.floor(y0 / h - 0.5)))
-        j1 = min(grid.ny - 1, int(np.ceil(y1 / h - 0.5)))
+        u0, v0, u1, v1 = (float(np.clip(v / h, -2.0, max(grid.nx, grid.ny) + 2.0)) for v in (x0, y0, x1, y1))
+        i0 = max(0, int(np.floor(u0 - 0.5)))
+        i1 = min(grid.nx - 1, int(np.ceil(u1 - 0.5)))
+        j0 = max(0, int(np.floor(v0 - 0.5)))
+        j1 = min(grid.ny - 1, int(np.ceil(v1 - 0.5)))
         if i1 < i0 or j1 < j0:
             continue
         xs = (np.arange(i0, i1 + 1) + 0.5) * h

@@ -29,6 +29,8 @@ from ..field.grid import Grid, disk_cells, rasterize
 from .maps import MapRef  # real maps (ROS, MovingAI, images): issue 4
 
 Point = tuple[float, float]
+Coord = Annotated[float, Field(ge=-limits.MAX_WORLD_SIZE_M, le=limits.MAX_WORLD_SIZE_M)]
+"""An obstacle coordinate [m]: finite and within the largest world size (HPFVIZ_MAX_WORLD_SIZE_M)."""
 
 
 class _Model(BaseModel):
@@ -67,10 +69,10 @@ class RectObstacle(_Model):
     """Axis-aligned rectangle; ``x, y`` is its lower-left corner [m]."""
 
     kind: Literal["rect"] = "rect"
-    x: float
-    y: float
-    w: float = Field(gt=0, description="Width [m].")
-    h: float = Field(gt=0, description="Height [m].")
+    x: Coord
+    y: Coord
+    w: float = Field(gt=0, le=limits.MAX_WORLD_SIZE_M, description="Width [m].")
+    h: float = Field(gt=0, le=limits.MAX_WORLD_SIZE_M, description="Height [m].")
 
     def to_shape(self) -> geo.Rect:
         return geo.Rect(self.x, self.y, self.w, self.h)
@@ -80,9 +82,9 @@ class CircleObstacle(_Model):
     """Disk with centre ``x, y`` and radius ``r`` [m]."""
 
     kind: Literal["circle"] = "circle"
-    x: float
-    y: float
-    r: float = Field(gt=0, description="Radius [m].")
+    x: Coord
+    y: Coord
+    r: float = Field(gt=0, le=limits.MAX_WORLD_SIZE_M, description="Radius [m].")
 
     def to_shape(self) -> geo.Circle:
         return geo.Circle(self.x, self.y, self.r)
@@ -92,11 +94,11 @@ class PolygonObstacle(_Model):
     """Simple polygon given by its vertices ``[[x, y], ...]`` [m] (at least 3)."""
 
     kind: Literal["polygon"] = "polygon"
-    points: list[Point] = Field(min_length=3, max_length=limits.MAX_POLYGON_POINTS)
+    points: list[tuple[Coord, Coord]] = Field(min_length=3, max_length=limits.MAX_POLYGON_POINTS)
 
     @field_validator("points")
     @classmethod
-    def _non_degenerate(cls, pts: list[Point]) -> list[Point]:
+    def _non_degenerate(cls, pts: list[tuple[float, float]]) -> list[tuple[float, float]]:
         a = np.asarray(pts, dtype=float)
         area = 0.5 * abs(np.dot(a[:, 0], np.roll(a[:, 1], -1)) - np.dot(a[:, 1], np.roll(a[:, 0], -1)))
         if area <= 0:

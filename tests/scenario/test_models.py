@@ -113,6 +113,29 @@ def test_nan_and_inf_rejected():
         parse_scenario(json.dumps(d))
 
 
+@pytest.mark.parametrize("obstacle, needle", [
+    ({"kind": "circle", "x": 1.0, "y": 3.0, "r": 1e308}, "obstacles.0.circle.r"),
+    ({"kind": "circle", "x": -1e308, "y": 3.0, "r": 0.2}, "obstacles.0.circle.x"),
+    ({"kind": "rect", "x": 1.0, "y": 1.0, "w": 2e4, "h": 1.0}, "obstacles.0.rect.w"),
+    ({"kind": "polygon", "points": [[0, 0], [1e308, 0], [0, 1e308]]}, "obstacles.0.polygon.points"),
+])
+def test_obstacle_coordinates_are_capped(obstacle, needle):
+    """Found by fuzzing the API: a 1e308 coordinate overflowed the rasteriser (a 500); now a
+    422-style message naming the field and the limit (the largest world size)."""
+    with pytest.raises(UserError) as ei:
+        parse_scenario(json.dumps(base(obstacles=[obstacle])))
+    assert needle in str(ei.value) and "10000" in str(ei.value)
+
+
+def test_rasteriser_survives_huge_shapes():
+    from hpfviz.field.geometry import Circle, Rect
+    from hpfviz.field.grid import Grid, rasterize
+
+    g = Grid(nx=10, ny=8, resolution=0.1)
+    occ = rasterize([Rect(-1e308, 0.25, 1.7e308, 0.1), Circle(1e308, 1e308, 1.0)], g)  # x / h overflows
+    assert occ[2].all() and occ.sum() == 10  # the band across the world; the far disk misses
+
+
 def test_obstacle_cap(monkeypatch):
     from hpfviz import limits
 

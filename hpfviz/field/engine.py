@@ -381,3 +381,23 @@ def solve_field(scenario, *, checked: bool = False, blocked=None, **options) -> 
     options.setdefault("terminal_radius", scenario.terminal_radius())
     options.setdefault("regions", tuple(getattr(spec, "regions", ()) or ()))
     return solve(blocked, scenario.grid(), scenario.start, scenario.goal, **options)
+
+
+def _warm_up_layout():
+    """A 160 x 160 room with a wall: its multigrid has every level kind (packed fine level,
+    a packed intermediate level, a natural last level with its sparse LU)."""
+    n = 160
+    grid = Grid(nx=n, ny=n, resolution=0.1)
+    blocked = np.zeros((n, n), dtype=bool)
+    blocked[: int(0.7 * n), n // 2 : n // 2 + 3] = True
+    return blocked, grid, (1.05, 1.05), (14.95, 14.95)
+
+
+def warm_up() -> float:
+    """Load every compiled kernel a solve uses (numba's on-disk cache costs ~0.6 s on the
+    first solve of a process, ~0.04 s after); the live lab runs this in the background at
+    start, so the first student's field shows its real solve time.  Returns the seconds taken."""
+    t0 = time.perf_counter()
+    blocked, grid, start, goal = _warm_up_layout()
+    solve(blocked, grid, start, goal)
+    return time.perf_counter() - t0

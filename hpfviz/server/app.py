@@ -120,6 +120,12 @@ def create_app(settings: ServerSettings | None = None, *, scene_factory: Callabl
         # (NOTES 1b measured 10-30x slowdowns of AMG; here a 400-unknown solve took 5 s).
         blas = threadpool_limits(limits=1)
         manager.start()
+        # load the compiled solver kernels now, off the event loop, not on the first student's edit
+        import threading
+
+        from ..field.engine import warm_up
+
+        threading.Thread(target=warm_up, name="hpfviz-warm-up", daemon=True).start()
         try:
             yield
         finally:

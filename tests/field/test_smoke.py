@@ -18,3 +18,16 @@ def test_paper_room_solves_and_traces_to_goal():
     for k in ("grid", "free_cells", "unreachable_cells", "solver", "iterations", "residual", "solve_s",
               "flat_cells", "min_grad", "bc"):
         assert k in js
+
+
+def test_warm_up_touches_every_level_kind():
+    """The lab's start-up warm-up solve must load every compiled kernel a real solve uses."""
+    from hpfviz.field import gmg as G
+    from hpfviz.field.engine import _warm_up_layout, warm_up
+    from hpfviz.field.problem import build_problem
+
+    blocked, grid, start, goal = _warm_up_layout()
+    prob, _, _ = build_problem(blocked, grid, start, goal)
+    gm = G.GMG(G.Level(*prob.stencil()[:4]))
+    assert gm.fine is not None and gm.packed_levels and gm.lu is not None
+    assert warm_up() >= 0.0  # it runs (its time is not a test matter)

@@ -326,5 +326,8 @@ if (viewOnly) setViewOnly();
     for (const p of presets) $("preset").add(new Option(p.name, p.name));
     await loadControllers();
     await openSession();
+    // show which preset the session opened on (the select is the "load a preset" control too)
+    const name = state.scenario && state.scenario.name;
+    if (name && [...$("preset").options].some((o) => o.value === name)) $("preset").value = name;
   } catch (err) { showError(`cannot start: ${err.message}`); }
 })();

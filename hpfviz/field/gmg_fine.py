@@ -2,9 +2,10 @@
 
 Used when every fine face conductance is 0 or 1 (the isotropic eq. 1 problems, Neumann and
 Dirichlet; NAHPF keeps the general path).  Then a cell's whole stencil is one byte: four
-neighbour bits and its diagonal (an integer 1..4), and a red-black Gauss-Seidel sweep reads
-~9 bytes per cell instead of ~28 (the sweeps are memory bound), in unit-stride loops that the
-compiler vectorises (the interleaved natural layout forces stride-2 gathers).
+neighbour bits and its diagonal (an integer 1..4); with the float32 value, right-hand side and
+1/diagonal a red-black Gauss-Seidel sweep reads ~13 bytes per cell instead of ~28, in
+unit-stride loops that the compiler vectorises (the interleaved natural layout forces stride-2
+gathers; measured 1.3 ms vs 6.7 ms per sweep at 1M cells).
 
 Layout: cell (j, i) has colour ``c = (i + j) % 2`` and packed column ``k = i // 2``; arrays are
 ``(2, ny + 2, W + 2)`` with ``W = (nx + 1) // 2`` and a zero halo, cell at ``[c, j + 1, k + 1]``.

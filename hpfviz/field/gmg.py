@@ -27,7 +27,9 @@ The unknown layout is the ``(ny, nx)`` grid itself (non-unknown cells hold 0).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -404,6 +406,41 @@ class GMG:
         return out
 
 
+class CGOps(NamedTuple):
+    """The layout-specific pieces of :func:`cg_iterate` (natural here, packed in gmg_fine)."""
+
+    precond: Callable  # R -> Z (the V-cycle; Z may be a work array)
+    first_p: Callable  # Z -> a fresh P
+    dot: Callable  # (R, Z) -> R . Z
+    apply_dot: Callable  # (P, Q) -> P . Q, with Q = A P written
+    update_xr: Callable  # (X, R, P, Q, a) -> |R|^2 after X += a P, R -= a Q
+    update_p: Callable  # (P, Z, beta): P = Z + beta P
+
+
+def cg_iterate(ops: CGOps, X, R, Q, res: float, nb: float, tol: float, maxiter: int, progress=None):
+    """The preconditioned CG recurrence from ``res = |R| / nb``; updates ``X``, ``R`` in place
+    and returns ``(iterations, recurrence residual)``."""
+    it = 0
+    if res <= tol:
+        return it, res
+    Z = ops.precond(R)
+    P = ops.first_p(Z)
+    rz = ops.dot(R, Z)
+    while it < maxiter:
+        it += 1
+        a = rz / ops.apply_dot(P, Q)
+        res = float(np.sqrt(ops.update_xr(X, R, P, Q, a))) / nb
+        if progress is not None:
+            progress(it, res)
+        if res <= tol:
+            break
+        Z = ops.precond(R)
+        rz_new = ops.dot(R, Z)
+        ops.update_p(P, Z, rz_new / rz)
+        rz = rz_new
+    return it, res
+
+
 def pcg(gmg: GMG, b: np.ndarray, x0: np.ndarray | None, tol: float, maxiter: int = 500, progress=None):
     """Preconditioned CG on the fine stencil; returns ``(x (ny, nx), iterations, relative
     residual)``.  The vector updates are fused compiled loops (one pass each)."""
@@ -418,26 +455,14 @@ def pcg(gmg: GMG, b: np.ndarray, x0: np.ndarray | None, tol: float, maxiter: int
         xp[1:-1, 1:-1] = np.where(m, x0, 0.0)
     nb = float(np.sqrt(np.vdot(b, b))) or 1.0
     r = b - gmg.apply(xp)
-    res = float(np.sqrt(np.vdot(r, r))) / nb
-    it = 0
-    if res > tol:
-        zp = gmg.vcycle(r)
-        pp = zp.copy()
-        rz = _dot_pad(r, zp)
-        q = np.empty_like(b)
-        while it < maxiter:
-            it += 1
-            gmg.apply(pp, q)
-            a = rz / _dot_pad(q, pp)
-            res = float(np.sqrt(_update_xr(xp, r, pp, q, a))) / nb
-            if progress is not None:
-                progress(it, res)
-            if res <= tol:
-                break
-            zp = gmg.vcycle(r)
-            rz_new = _dot_pad(r, zp)
-            _update_p(pp, zp, rz_new / rz)
-            rz = rz_new
+
+    def apply_dot(pp, q):
+        gmg.apply(pp, q)
+        return _dot_pad(q, pp)
+
+    ops = CGOps(precond=gmg.vcycle, first_p=np.copy, dot=_dot_pad, apply_dot=apply_dot,
+                update_xr=_update_xr, update_p=_update_p)
+    it, _ = cg_iterate(ops, xp, r, np.empty_like(b), float(np.sqrt(np.vdot(r, r))) / nb, nb, tol, maxiter, progress)
     rt = b - gmg.apply(xp)  # true residual (the recurrence drifts slightly)
     return xp[1:-1, 1:-1].copy(), it, float(np.sqrt(np.vdot(rt, rt))) / nb
 

@@ -278,6 +278,8 @@ class PackedFine:
 
 def pcg_packed(gmg, fine: PackedFine, b, x0, tol, maxiter=500, progress=None):
     """Preconditioned CG in the packed layout (same contract as :func:`hpfviz.field.gmg.pcg`)."""
+    from .gmg import CGOps, cg_iterate
+
     m = gmg.levels[0].m
     B = fine.to_packed(np.where(m, b, 0.0))
     X = fine.zeros()
@@ -287,26 +289,16 @@ def pcg_packed(gmg, fine: PackedFine, b, x0, tol, maxiter=500, progress=None):
     Q = fine.zeros()
     apply_dot(X, Q, fine.code)
     R = B - Q
-    res = float(np.sqrt(np.vdot(R, R))) / nb
-    it = 0
-    if res > tol:
-        R32 = R.astype(np.float32)
-        Z = fine.vcycle(gmg, R32)
-        P = Z.astype(np.float64)
-        rz = dot32(R, Z)
-        while it < maxiter:
-            it += 1
-            pq = apply_dot(P, Q, fine.code)
-            a = rz / pq
-            res = float(np.sqrt(update_xr(X, R, R32, P, Q, a))) / nb
-            if progress is not None:
-                progress(it, res)
-            if res <= tol:
-                break
-            Z = fine.vcycle(gmg, R32)
-            rz_new = dot32(R, Z)
-            update_p(P, Z, rz_new / rz)
-            rz = rz_new
+    R32 = R.astype(np.float32)  # the V-cycle's right-hand side, kept equal to R by update_xr
+    ops = CGOps(
+        precond=lambda _R: fine.vcycle(gmg, R32),
+        first_p=lambda Z: Z.astype(np.float64),
+        dot=dot32,
+        apply_dot=lambda P, Q_: apply_dot(P, Q_, fine.code),
+        update_xr=lambda X_, R_, P, Q_, a: update_xr(X_, R_, R32, P, Q_, a),
+        update_p=update_p,
+    )
+    it, _ = cg_iterate(ops, X, R, Q, float(np.sqrt(np.vdot(R, R))) / nb, nb, tol, maxiter, progress)
     apply_dot(X, Q, fine.code)  # true residual (the recurrence drifts slightly)
     Rt = B - Q
     return fine.to_natural(X), it, float(np.sqrt(np.vdot(Rt, Rt))) / nb

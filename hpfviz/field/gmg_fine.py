@@ -25,29 +25,6 @@ import numpy as np
 
 from .gmg import _jit, njit
 
-LUT = np.array([0.0, 1.0, 1 / 2, 1 / 3, 1 / 4, 1 / 5, 1 / 6, 1 / 7], dtype=np.float32)
-BIT_L, BIT_R, BIT_D, BIT_U = 1, 2, 4, 8
-
-
-def unit_stencil(u, cx, cy, dg) -> bool:
-    """True when the stencil fits one byte per cell (conductances 0/1, integer diagonal <= 7)."""
-    ok_c = bool(np.all((cx == 0) | (cx == 1)) and np.all((cy == 0) | (cy == 1)))
-    if not ok_c:
-        return False
-    deg = (cx[:, :-1] > 0).astype(np.int64) + (cx[:, 1:] > 0) + (cy[:-1, :] > 0) + (cy[1:, :] > 0)
-    d = dg[u]
-    return bool(np.all((d == np.rint(d)) & (d >= 0) & (d + deg[u] <= 7)))
-
-
-def encode(u, cx, cy, dg) -> np.ndarray:
-    """Natural ``(ny, nx)`` uint8 codes: neighbour bits | diagonal << 4 (0 off the unknowns)."""
-    nb = ((cx[:, :-1] > 0) * BIT_L + (cx[:, 1:] > 0) * BIT_R + (cy[:-1, :] > 0) * BIT_D
-          + (cy[1:, :] > 0) * BIT_U).astype(np.uint8)
-    deg = (cx[:, :-1] > 0).astype(np.int64) + (cx[:, 1:] > 0) + (cy[:-1, :] > 0) + (cy[1:, :] > 0)
-    diag = np.rint(dg).astype(np.int64) + deg
-    return np.where(u, nb | (diag << 4).astype(np.uint8), 0).astype(np.uint8)
-
-
 @_jit
 def pack(a, out):
     """Natural ``a (ny, nx)`` -> packed ``out (2, ny+2, W+2)`` (halo untouched)."""
@@ -194,8 +171,9 @@ def update_p(P, Z, beta):
 
 @_jit
 def _encode_packed(u, cx, cy, dg, code, D):
-    """:func:`encode` and :func:`pack` in one pass, also filling ``D`` = 1/diagonal; returns
-    False (leaving the arrays partly filled) when the stencil is not a unit one."""
+    """Packed ``code`` (neighbour bits left 1, right 2, lower 4, upper 8 | diagonal << 4; 0 off
+    the unknowns) and ``D`` = 1/diagonal, in one pass; returns False (leaving the arrays partly
+    filled) when the stencil is not a unit one (conductances 0/1, integer diagonal <= 7)."""
     ny, nx = u.shape
     for j in range(ny):
         for i in range(nx):
@@ -226,26 +204,20 @@ class PackedFine:
     @classmethod
     def build(cls, u, cx, cy, dg) -> PackedFine | None:
         """The packed fine level, or None when the stencil is not a unit one (NAHPF)."""
-        self = cls.__new__(cls)
-        self._alloc(u.shape)
+        self = cls(u.shape)
         ok = _encode_packed(np.ascontiguousarray(u), np.ascontiguousarray(cx, dtype=float),
                             np.ascontiguousarray(cy, dtype=float), np.ascontiguousarray(dg, dtype=float),
                             self.code, self.D)
         return self if ok else None
 
-    def _alloc(self, shape) -> None:
+    def __init__(self, shape):
+        """Zeroed arrays for a ``shape = (ny, nx)`` grid; :meth:`build` fills them."""
         ny, nx = shape
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
         self.code = np.zeros(self.pshape, dtype=np.uint8)
         self.D = np.zeros(self.pshape, dtype=np.float32)  # 1/diagonal, 0 off the unknowns
         self.Z = np.zeros(self.pshape, dtype=np.float32)
-
-    def __init__(self, u, cx, cy, dg):
-        """From a unit stencil (see :func:`unit_stencil`); the reference path of :meth:`build`."""
-        self._alloc(u.shape)
-        pack(encode(u, cx, cy, dg), self.code)
-        self.D = np.ascontiguousarray(LUT[self.code >> 4])
 
     def zeros(self, dtype=np.float64) -> np.ndarray:
         return np.zeros(self.pshape, dtype=dtype)

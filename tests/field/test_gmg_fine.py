@@ -23,6 +23,27 @@ def layout(ny=53, nx=71, bc="neumann", seed=0, p=0.18):
     return prob
 
 
+# the array-expression reference of the packed codes (gmg_fine builds them in one compiled pass)
+LUT = np.array([0.0, 1.0, 1 / 2, 1 / 3, 1 / 4, 1 / 5, 1 / 6, 1 / 7], dtype=np.float32)
+
+
+def unit_stencil(u, cx, cy, dg) -> bool:
+    """True when the stencil fits one byte per cell (conductances 0/1, integer diagonal <= 7)."""
+    if not (np.all((cx == 0) | (cx == 1)) and np.all((cy == 0) | (cy == 1))):
+        return False
+    deg = (cx[:, :-1] > 0).astype(np.int64) + (cx[:, 1:] > 0) + (cy[:-1, :] > 0) + (cy[1:, :] > 0)
+    d = dg[u]
+    return bool(np.all((d == np.rint(d)) & (d >= 0) & (d + deg[u] <= 7)))
+
+
+def encode(u, cx, cy, dg) -> np.ndarray:
+    """Natural ``(ny, nx)`` uint8 codes: neighbour bits | diagonal << 4 (0 off the unknowns)."""
+    nb = ((cx[:, :-1] > 0) * 1 + (cx[:, 1:] > 0) * 2 + (cy[:-1, :] > 0) * 4 + (cy[1:, :] > 0) * 8).astype(np.uint8)
+    deg = (cx[:, :-1] > 0).astype(np.int64) + (cx[:, 1:] > 0) + (cy[:-1, :] > 0) + (cy[1:, :] > 0)
+    diag = np.rint(dg).astype(np.int64) + deg
+    return np.where(u, nb | (diag << 4).astype(np.uint8), 0).astype(np.uint8)
+
+
 @pytest.fixture(params=["neumann", "dirichlet"])
 def stencil(request):
     return layout(bc=request.param).stencil()
@@ -30,7 +51,7 @@ def stencil(request):
 
 def test_pack_unpack_round_trip():
     a = np.arange(7 * 9, dtype=float).reshape(7, 9)
-    fine = F.PackedFine(np.ones((7, 9), bool), np.ones((7, 10)), np.ones((8, 9)), np.zeros((7, 9)))
+    fine = F.PackedFine((7, 9))
     p = fine.to_packed(a)
     assert p.shape == (2, 9, 7)
     assert np.array_equal(fine.to_natural(p), a)
@@ -41,14 +62,16 @@ def test_pack_unpack_round_trip():
 
 def test_codes_hold_the_stencil(stencil):
     u, cx, cy, dg, _ = stencil
-    assert F.unit_stencil(u, cx, cy, dg)
-    code = F.encode(u, cx, cy, dg)
+    assert unit_stencil(u, cx, cy, dg)
+    code = encode(u, cx, cy, dg)
     lv = G.Level(u, cx, cy, dg)
     assert np.array_equal(code >> 4, np.rint(lv.diag).astype(np.uint8))
     assert np.array_equal((code & 1) > 0, cx[:, :-1] > 0) and np.array_equal((code & 8) > 0, cy[1:, :] > 0)
-    assert not F.unit_stencil(u, cx * 0.5, cy, dg)  # NAHPF-like conductances keep the general path
-    built, ref = F.PackedFine.build(u, cx, cy, dg), F.PackedFine(u, cx, cy, dg)
-    assert np.array_equal(built.code, ref.code) and np.array_equal(built.D, ref.D)
+    assert not unit_stencil(u, cx * 0.5, cy, dg)  # NAHPF-like conductances keep the general path
+    built = F.PackedFine.build(u, cx, cy, dg)
+    ref_code = np.zeros_like(built.code)
+    F.pack(code, ref_code)
+    assert np.array_equal(built.code, ref_code) and np.array_equal(built.D, LUT[ref_code >> 4])
     assert F.PackedFine.build(u, cx * 0.5, cy, dg) is None
     assert F.PackedFine.build(u, cx, cy, dg + 0.25 * u) is None
     assert G.GMG(G.Level(u, 0.5 * cx, 0.5 * cy, dg)).fine is None
@@ -56,7 +79,7 @@ def test_codes_hold_the_stencil(stencil):
 
 def test_packed_operator_equals_the_natural_stencil(stencil):
     u, cx, cy, dg, _ = stencil
-    fine = F.PackedFine(u, cx, cy, dg)
+    fine = F.PackedFine.build(u, cx, cy, dg)
     lv = G.Level(u, cx, cy, dg)
     v = np.where(u, np.random.default_rng(1).standard_normal(u.shape), 0.0)
     vp = np.zeros((u.shape[0] + 2, u.shape[1] + 2))
@@ -73,7 +96,7 @@ def test_packed_operator_equals_the_natural_stencil(stencil):
 @pytest.mark.parametrize("first", [0, 1])
 def test_packed_sweep_and_restriction_equal_the_natural_ones(stencil, first):
     u, cx, cy, dg, _ = stencil
-    fine = F.PackedFine(u, cx, cy, dg)
+    fine = F.PackedFine.build(u, cx, cy, dg)
     lv = G.Level(u, cx, cy, dg)
     rng = np.random.default_rng(2)
     b = np.where(u, rng.standard_normal(u.shape), 0.0)

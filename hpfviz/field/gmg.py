@@ -267,27 +267,11 @@ class Level:
         return int(_leaky_blocks(self.m, self.cx, self.cy))
 
     def matrix(self):
-        """Sparse matrix of this level over its mask (for the coarsest exact solve)."""
-        import scipy.sparse as sp
+        """``(A csr, idx)``: this level over its mask as a sparse matrix (for the exact solve
+        below the grid levels)."""
+        from .problem import stencil_matrix
 
-        idx = np.full(self.m.shape, -1, dtype=np.int64)
-        idx[self.m] = np.arange(int(self.m.sum()))
-        rows, cols, vals = [idx[self.m]], [idx[self.m]], [self.diag[self.m]]
-        a, b = idx[:, :-1], idx[:, 1:]
-        c = self.cx[:, 1:-1]
-        k = (a >= 0) & (b >= 0) & (c != 0)
-        rows += [a[k], b[k]]
-        cols += [b[k], a[k]]
-        vals += [-c[k], -c[k]]
-        a, b = idx[:-1, :], idx[1:, :]
-        c = self.cy[1:-1, :]
-        k = (a >= 0) & (b >= 0) & (c != 0)
-        rows += [a[k], b[k]]
-        cols += [b[k], a[k]]
-        vals += [-c[k], -c[k]]
-        n = int(self.m.sum())
-        A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-        return A, idx
+        return stencil_matrix(self.m, self.cx, self.cy, self.diag)
 
 
 class GMG:

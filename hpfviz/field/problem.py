@@ -49,18 +49,6 @@ def interior_faces(domain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return fx, fy
 
 
-def wall_faces(domain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masks of faces between a domain cell and a non-domain cell or the outside."""
-    ny, nx = domain.shape
-    pad = np.zeros((ny, nx + 2), dtype=bool)
-    pad[:, 1:-1] = domain
-    wx = pad[:, 1:] ^ pad[:, :-1]
-    pad = np.zeros((ny + 2, nx), dtype=bool)
-    pad[1:-1, :] = domain
-    wy = pad[1:, :] ^ pad[:-1, :]
-    return wx, wy
-
-
 @njit(cache=True)
 def _stencil_kernel(domain, fixed, values, cx, cy, wall_c, wall_value, u, cxu, cyu, dg, rhs):
     """One pass for :meth:`Problem.stencil` (the array expression took ~0.1 s at 1024^2)."""
@@ -103,6 +91,23 @@ def _stencil_kernel(domain, fixed, values, cx, cy, wall_c, wall_value, u, cxu, c
                 cyu[j, i] = cy[j, i]
 
 
+def stencil_matrix(u: np.ndarray, cx: np.ndarray, cy: np.ndarray, diag: np.ndarray):
+    """``(A (n, n) csr, idx (ny, nx))``: the 5-point grid-form operator over the cells ``u``
+    as a sparse matrix -- ``diag`` on the diagonal, ``-c`` for each face of conductance ``c``
+    between two cells of ``u``; ``idx`` numbers ``u`` row-major (-1 elsewhere)."""
+    idx = np.full(u.shape, -1, dtype=np.int64)
+    n = int(np.count_nonzero(u))
+    idx[u] = np.arange(n)
+    rows, cols, vals = [idx[u]], [idx[u]], [diag[u]]
+    for a, b, c in ((idx[:, :-1], idx[:, 1:], cx[:, 1:-1]), (idx[:-1, :], idx[1:, :], cy[1:-1, :])):
+        k = (a >= 0) & (b >= 0) & (c != 0)
+        rows += [a[k], b[k]]
+        cols += [b[k], a[k]]
+        vals += [-c[k], -c[k]]
+    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    return A, idx
+
+
 @dataclass
 class Problem:
     """A discrete boundary-value problem on a grid.
@@ -132,11 +137,6 @@ class Problem:
         idx[u] = np.arange(int(u.sum()))
         return idx
 
-    def wall_conductance(self) -> tuple[np.ndarray, np.ndarray]:
-        """Conductance of wall faces ``(ny, nx+1), (ny+1, nx)`` (``wall_c`` on every wall face)."""
-        wx, wy = wall_faces(self.domain)
-        return wx * self.wall_c, wy * self.wall_c
-
     def stencil(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The system in grid form: ``(unknown (ny, nx), cx (ny, nx+1), cy (ny+1, nx), dg (ny, nx),
         rhs (ny, nx))`` with face conductances only between two unknown cells and ``dg`` the
@@ -153,45 +153,10 @@ class Problem:
         return u, cxu, cyu, dg, rhs
 
     def system(self) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
-        """``(A (n, n) csr, b (n,), idx (ny, nx))`` with ``A v = b`` for the unknowns."""
-        idx = self.index()
-        n = int((idx >= 0).sum())
-        cx, cy = self.cx, self.cy
-        wcx, wcy = self.wall_conductance()
-        ny, nx = self.domain.shape
-        diag = np.zeros((ny, nx))
-        diag += cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :]
-        diag += wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :]
-        rhs = np.zeros((ny, nx))
-        rhs += (wcx[:, 1:] + wcx[:, :-1] + wcy[1:, :] + wcy[:-1, :]) * self.wall_value
-        fixval = np.where(self.fixed, self.values, 0.0)
-        # contributions of fixed neighbours to the right-hand side
-        rhs[:, :-1] += cx[:, 1:-1] * fixval[:, 1:]
-        rhs[:, 1:] += cx[:, 1:-1] * fixval[:, :-1]
-        rhs[:-1, :] += cy[1:-1, :] * fixval[1:, :]
-        rhs[1:, :] += cy[1:-1, :] * fixval[:-1, :]
-        rows, cols, vals = [], [], []
-        # x faces between (iy, ix-1) and (iy, ix)
-        a, b_ = idx[:, :-1], idx[:, 1:]
-        c = cx[:, 1:-1]
-        m = (a >= 0) & (b_ >= 0) & (c != 0)
-        rows += [a[m], b_[m]]
-        cols += [b_[m], a[m]]
-        vals += [-c[m], -c[m]]
-        a, b_ = idx[:-1, :], idx[1:, :]
-        c = cy[1:-1, :]
-        m = (a >= 0) & (b_ >= 0) & (c != 0)
-        rows += [a[m], b_[m]]
-        cols += [b_[m], a[m]]
-        vals += [-c[m], -c[m]]
-        u = idx >= 0
-        rows.append(idx[u])
-        cols.append(idx[u])
-        vals.append(diag[u])
-        A = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-        )
-        A.sum_duplicates()
+        """``(A (n, n) csr, b (n,), idx (ny, nx))`` with ``A v = b`` for the unknowns: the
+        :meth:`stencil` as a sparse matrix."""
+        u, cx, cy, dg, rhs = self.stencil()
+        A, idx = stencil_matrix(u, cx, cy, dg + cx[:, 1:] + cx[:, :-1] + cy[1:, :] + cy[:-1, :])
         return A, rhs[u], idx
 
     def assemble(self, v: np.ndarray) -> np.ndarray:

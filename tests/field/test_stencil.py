@@ -1,4 +1,6 @@
-"""Problem.stencil (the grid form the multigrid reads) against Problem.system (the sparse matrix)."""
+"""Problem.stencil (the grid form the multigrid reads, one compiled pass) and Problem.system
+(the sparse matrix the direct solver and AMG read, built from the stencil) against the finite
+volume equations written out cell by cell."""
 
 import numpy as np
 import pytest
@@ -15,6 +17,33 @@ def apply_stencil(st, v):
     out = (diag * p[1:-1, 1:-1] - cx[:, :-1] * p[1:-1, :-2] - cx[:, 1:] * p[1:-1, 2:]
            - cy[:-1, :] * p[:-2, 1:-1] - cy[1:, :] * p[2:, 1:-1])
     return np.where(u, out, 0.0)
+
+
+def reference(prob, v):
+    """``(A v, b)`` over the unknowns from the face-by-face definition (problem.py's docstring):
+    a face to an unknown contributes c (v_i - v_j), to a fixed cell c v_i (and c V_fixed to b),
+    to a blocked cell or the outside wall_c v_i (and wall_c wall_value to b)."""
+    ny, nx = prob.domain.shape
+    u = prob.domain & ~prob.fixed
+    Av, b = [], []
+    for j in range(ny):
+        for i in range(nx):
+            if not u[j, i]:
+                continue
+            acc, rhs = 0.0, 0.0
+            for jn, i_n, c in ((j, i - 1, prob.cx[j, i]), (j, i + 1, prob.cx[j, i + 1]),
+                               (j - 1, i, prob.cy[j, i]), (j + 1, i, prob.cy[j + 1, i])):
+                if not (0 <= jn < ny and 0 <= i_n < nx) or not prob.domain[jn, i_n]:
+                    acc += prob.wall_c * v[j, i]
+                    rhs += prob.wall_c * prob.wall_value
+                elif prob.fixed[jn, i_n]:
+                    acc += c * v[j, i]
+                    rhs += c * prob.values[jn, i_n]
+                else:
+                    acc += c * (v[j, i] - v[jn, i_n])
+            Av.append(acc)
+            b.append(rhs)
+    return np.array(Av), np.array(b)
 
 
 @pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
@@ -45,6 +74,9 @@ def test_stencil_is_the_matrix(bc, seed):
     v = rng.standard_normal((ny, nx))
     assert np.allclose(apply_stencil(st, v)[idx >= 0], A @ v[idx >= 0], rtol=0, atol=1e-12)
     assert np.allclose(st[4][idx >= 0], rhs, rtol=0, atol=1e-12)
+    ref_Av, ref_b = reference(prob, v)
+    assert np.allclose(A @ v[idx >= 0], ref_Av, rtol=0, atol=1e-12)
+    assert np.allclose(rhs, ref_b, rtol=0, atol=1e-12)
     assert not st[4][idx < 0].any() and not st[3][idx < 0].any()
     # conductances only between two unknowns
     u = st[0]

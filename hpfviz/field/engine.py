@@ -6,6 +6,7 @@ Pure numpy/scipy/pyamg; the scenario is duck-typed in :func:`solve_field` (no py
 from __future__ import annotations
 
 import functools
+import threading
 import time
 from dataclasses import dataclass
 from dataclasses import field as dc_field
@@ -393,11 +394,19 @@ def _warm_up_layout():
     return blocked, grid, (1.05, 1.05), (14.95, 14.95)
 
 
+_WARM = {"done": False}
+_WARM_LOCK = threading.Lock()
+
+
 def warm_up() -> float:
     """Load every compiled kernel a solve uses (numba's on-disk cache costs ~0.6 s on the
     first solve of a process, ~0.04 s after); the live lab runs this in the background at
-    start, so the first student's field shows its real solve time.  Returns the seconds taken."""
+    start, so the first student's field shows its real solve time.  Once per process (later
+    calls return at once); returns the seconds taken."""
     t0 = time.perf_counter()
-    blocked, grid, start, goal = _warm_up_layout()
-    solve(blocked, grid, start, goal)
+    with _WARM_LOCK:
+        if not _WARM["done"]:
+            blocked, grid, start, goal = _warm_up_layout()
+            solve(blocked, grid, start, goal)
+            _WARM["done"] = True
     return time.perf_counter() - t0

@@ -370,7 +370,7 @@ class GMG:
         for _ in range(self.nu):
             _rb_sweep(vp, b, lv.cx32, lv.cy32, lv.invd32, 0)
         if last:
-            rc = self.graph._work[0][1]
+            rc = self.graph.rhs()
             _residual_to_graph(vp, b, lv.cx, lv.cy, lv.diag, self.agg2d, rc)
             _prolong_from_graph(vp, self.graph.cycle(rc), self.agg2d, self.alpha)
         else:

@@ -40,23 +40,20 @@ def _gs(indptr, indices, off, invd, x, b, forward):
 
 
 @_jit
-def _residual_aggregate(indptr, indices, off, diag, x, b, agg, rc):
-    """``rc[agg[i]] += (b - A x)_i``."""
-    rc[:] = 0.0
-    for i in range(x.shape[0]):
-        s = b[i] - diag[i] * x[i]
-        for p in range(indptr[i], indptr[i + 1]):
-            s -= off[p] * x[indices[p]]
-        rc[agg[i]] += s
-
-
-@_jit
 def _residual_full(indptr, indices, off, diag, x, b, r):
     for i in range(x.shape[0]):
         s = b[i] - diag[i] * x[i]
         for p in range(indptr[i], indptr[i + 1]):
             s -= off[p] * x[indices[p]]
         r[i] = s
+
+
+@_jit
+def _aggregate(r, agg, rc):
+    """``rc[a]`` = sum of ``r`` over the unknowns of aggregate ``a`` (the restriction P^T r)."""
+    rc[:] = 0.0
+    for i in range(r.shape[0]):
+        rc[agg[i]] += r[i]
 
 
 @_jit
@@ -122,7 +119,8 @@ class GraphHierarchy:
         self.chol = sl.cho_factor(last.A.toarray(), lower=True, check_finite=False) if last.n else None
         self.alpha = alpha
         self.nu = nu
-        self._work = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
+        # per level: iterate, right-hand side (written by the finer level), residual
+        self._work = [(np.zeros(lv.n), np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
         self._acc = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
         self.gamma = GAMMA
 
@@ -132,7 +130,7 @@ class GraphHierarchy:
         import scipy.linalg as sl
 
         lv = self.levels[k]
-        x, rc_unused = self._work[k]
+        x, _, r = self._work[k]
         if k == len(self.levels) - 1:
             if self.chol is not None:
                 x[:] = sl.cho_solve(self.chol, b, check_finite=False)
@@ -140,13 +138,18 @@ class GraphHierarchy:
         x.fill(0.0)
         for _ in range(self.nu):
             _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, True)
-        rc = self._work[k + 1][1]
-        _residual_aggregate(lv.indptr, lv.indices, lv.off, lv.diag, x, b, lv.agg, rc)
+        rc = self.rhs(k + 1)
+        _residual_full(lv.indptr, lv.indices, lv.off, lv.diag, x, b, r)
+        _aggregate(r, lv.agg, rc)
         e = self.cycle(rc, k + 1)
         _prolong(x, e, lv.agg, self.alpha)
         for _ in range(self.nu):
             _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, False)
         return x
+
+    def rhs(self, k: int = 0) -> np.ndarray:
+        """The right-hand-side work array of graph level ``k`` (the finer level restricts into it)."""
+        return self._work[k][1]
 
     def cycle(self, b: np.ndarray, k: int = 0) -> np.ndarray:
         """The coarse correction at graph level ``k``: ``GAMMA`` cycles (a W-cycle for 2: plain

@@ -6,12 +6,17 @@ cd "$(dirname "$0")/.."
 export DEBIAN_FRONTEND=noninteractive
 if ! command -v chromium >/dev/null 2>&1; then
     if [ "$(id -u)" = "0" ]; then
-        (apt-get update -qq && apt-get install -y -qq chromium) >/dev/null 2>&1 || echo "warning: could not install chromium; e2e tests will be skipped"
+        if ! (apt-get update -qq && apt-get install -y -qq chromium) >/dev/null 2>&1; then
+            echo "error: apt-get could not install chromium (needed by the browser tests)" >&2
+            exit 1
+        fi
     else
         echo "warning: chromium missing and not root; e2e tests will be skipped"
     fi
 fi
-python3 -m pip install -q --disable-pip-version-check -e '.[dev]' 2>&1 | grep -v -E '^(WARNING|DEPRECATION)' || true
+python3 -m pip install -q --disable-pip-version-check -e '.[dev]' 2>&1 | grep -v -E '^(WARNING|DEPRECATION)'
+pip_rc=${PIPESTATUS[0]}
+if [ "$pip_rc" != "0" ]; then echo "error: pip install -e '.[dev]' failed ($pip_rc)" >&2; exit "$pip_rc"; fi
 python3 -m pytest -q -p no:cacheprovider "$@"
 rc=$?
 if [ "$rc" = "5" ]; then echo "no tests collected"; rc=1; fi

@@ -1,6 +1,6 @@
 """The field engine: ``solve`` a layout into a :class:`Field` (paper eq. 1) and query it.
 
-Pure numpy/scipy/pyamg; the scenario is duck-typed in :func:`solve_field` (no pydantic here).
+numpy/scipy/pyamg with numba kernels (no web, viser or schema imports); the scenario is duck-typed in :func:`solve_field` (no pydantic here).
 """
 
 from __future__ import annotations

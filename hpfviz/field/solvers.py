@@ -85,10 +85,9 @@ def solve_direct(A, b, x0=None, tol=1e-10, progress=None):
 
 def solve_amg(A, b, x0=None, tol=1e-10, progress=None, maxiter=500):
     import pyamg
-    from threadpoolctl import threadpool_limits
 
     t0 = time.perf_counter()
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         ml = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=500)
     setup = time.perf_counter() - t0
     res: list[float] = []
@@ -97,7 +96,7 @@ def solve_amg(A, b, x0=None, tol=1e-10, progress=None, maxiter=500):
     def cb(xk):
         _progress(progress, len(res), float(res[-1]) / nb if res else float("nan"))
 
-    with threadpool_limits(limits=1, user_api="blas"):  # the Krylov loop's tiny BLAS calls too
+    with one_blas_thread():  # the Krylov loop's tiny BLAS calls too
         x = ml.solve(b, x0=x0, tol=tol, maxiter=maxiter, accel="cg", residuals=res,
                      callback=cb if progress else None)
         # pyamg's CG measures against its initial residual; make sure of |b - Ax| / |b| <= tol
@@ -133,11 +132,9 @@ def jacobi_radius(A, D) -> float:
     # smallest eigenvalue of S by LOBPCG preconditioned with AMG (fast and accurate; plain
     # Lanczos needs thousands of steps here because the low end of the spectrum is clustered)
     import pyamg
-    from threadpoolctl import threadpool_limits
-
     import warnings
 
-    with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+    with one_blas_thread(), warnings.catch_warnings():
         # lobpcg warns when it stops at ~1e-9 short of its 1e-9 tolerance: an omega estimate
         # needs nowhere near that (rho_J to ~1e-9 moves omega by ~1e-5), so not the user's concern
         warnings.simplefilter("ignore", UserWarning)

@@ -30,6 +30,7 @@ from ..errors import UserError
 
 STATUSES = ("reached", "collided", "timeout", "unreachable")
 DEFAULT_DURATION_S = 200.0
+DEFAULT_DT_S = 0.01
 TIME_CONSTANT_S = 7.0
 """c = L / sqrt(K) of NOTES section 2: without an explicit K the raw gain is K = (L / 7 s)^2."""
 
@@ -51,25 +52,91 @@ class Plan:
     notes: list[str] = field(default_factory=list)
 
 
+CROSSING_FRACTION = 0.25
+"""The default gains let the kinematic robot's exact path take this fraction of the horizon."""
+AUTO = "auto"
+
+
 def auto_params(scenario, controllers: list[str], params: dict) -> tuple[dict[str, dict], list[str]]:
-    """Per-controller params: the user's, plus K = (L / 7 s)^2 for controllers with a raw gain K
-    when the user gave neither K nor a unit scaling (L = the larger world side [m])."""
+    """Per-controller params: the user's, with the guidance gain marked ``"auto"`` (resolved per
+    field by :func:`path_gains`) for controllers with a raw gain K when the user gave neither K
+    nor a unit scaling, and for unit-scaled ones without a gain ``a``."""
     from ..control import get_controller
 
     out, notes = {}, []
-    L = max(scenario.world.width, scenario.world.height)
     for c in controllers:
         p = dict(params)
         fields = get_controller(c).Params.model_fields
-        if "K" in fields and "K" not in p and p.get("scaling", "raw") == "raw":
-            p["K"] = round((L / TIME_CONSTANT_S) ** 2, 4)
-            notes.append(f"{c}: raw gain K = (L / 7 s)^2 = {p['K']:g} m^2/s^2 for L = {L:g} m (pass --param K=... to override)")
+        scaling = p.get("scaling", "raw")
+        if scaling == "raw" and "K" in fields and "K" not in p:
+            p["K"] = AUTO
+            notes.append(f"{c}: raw gain K = max((L / {TIME_CONSTANT_S:g} s)^2, T1 / ({CROSSING_FRACTION:g} horizon)), "
+                         "T1 the exact arrival time of the kinematic path at K = 1 (pass --param K=... to override)")
+        elif scaling == "unit" and "a" in fields and "a" not in p:
+            p["a"] = AUTO
+            notes.append(f"{c}: unit gain a = max(0.1 m/s^2, path length / ({CROSSING_FRACTION:g} horizon)) of the "
+                         "exact kinematic path (pass --param a=... to override)")
         out[c] = {k: v for k, v in p.items() if k in fields}
         unknown = set(p) - set(fields)
         if unknown and len(controllers) == 1:
             raise UserError(f"controller {c} has no parameter(s) {', '.join(sorted(unknown))}; "
                             f"accepted: {', '.join(fields)}")
     return out, notes
+
+
+def path_gains(field, starts, duration: float, world_size: float) -> dict[str, float]:
+    """The default guidance gains for runs from ``starts (N, 2)`` [m] on ``field`` over a horizon
+    ``duration`` [s]: ``{"K": ..., "a": ..., "dt_raw": ..., "dt_unit": ...}``.
+
+    The gain only sets the time scale of the kinematic robot (its path is the field's
+    streamline), so it is chosen from that path, traced exactly
+    (:func:`hpfviz.field.trace.pollock_many`): ``K = max((L / 7 s)^2, T1 / T)`` with ``T1`` the
+    arrival time at K = 1 m^2/s^2 and ``T = CROSSING_FRACTION x duration``, ``L`` the larger
+    world side (the room rule, docs/scaling.md), and ``a = max(0.1, length / T)`` [m/s^2] for
+    the unit scaling.  The slowest start that reaches sets the gain.  Exponentially flat
+    corridors make ``T1`` large and so K, and the same K then drives the robot fast where the
+    field is steep: the default step ``dt`` (0.01 s) is lowered, CFL-like, so that no step at
+    the fastest guidance speed ``K max|grad V|`` (raw) or ``a`` (unit) covers more than half a
+    cell; it stays within the step cap."""
+    from .. import limits
+    from ..field.trace import pollock_many
+
+    h = field.grid.resolution
+    reached, _, _, _, length, _, t1 = pollock_many(field.faces, field.free, field.goal_cells, h,
+                                                   np.atleast_2d(np.asarray(starts, dtype=float)), field.goal)
+    target = CROSSING_FRACTION * float(duration)
+    k_room = (float(world_size) / TIME_CONSTANT_S) ** 2
+    k_path = float(t1[reached].max()) / target if reached.any() else 0.0
+    a_path = float(length[reached].max()) / target if reached.any() else 0.0
+    K = round(min(max(k_room, k_path), 1e4), 4)
+    a = round(min(max(0.1, a_path), 1e3), 4)
+    gmax = float(np.abs(field.faces[..., :4][field.free]).max()) if field.free.any() else 0.0
+    dt_min = float(duration) / limits.MAX_STEPS
+    dt_raw = DEFAULT_DT_S if K * gmax <= 0 else min(DEFAULT_DT_S, 0.5 * h / (K * gmax))
+    dt_unit = min(DEFAULT_DT_S, 0.5 * h / a)
+    return {"K": K, "a": a, "dt_raw": max(dt_raw, dt_min), "dt_unit": max(dt_unit, dt_min)}
+
+
+def resolve_auto(params: dict[str, dict], gains: dict[str, float]) -> dict[str, dict]:
+    """``params`` with every ``"auto"`` value replaced by its gain from :func:`path_gains`."""
+    return {c: {k: (gains[k] if v == AUTO else v) for k, v in p.items()} for c, p in params.items()}
+
+
+def auto_dt(params: dict[str, dict], gains: dict[str, float]) -> dict[str, float | None]:
+    """The step [s] per controller whose gain was ``"auto"`` (:func:`path_gains`), else None."""
+    out: dict[str, float | None] = {}
+    for c, p in params.items():
+        if p.get("K") == AUTO:
+            out[c] = gains["dt_raw"]
+        elif p.get("a") == AUTO:
+            out[c] = gains["dt_unit"]
+        else:
+            out[c] = None
+    return out
+
+
+def _has_auto(params: dict[str, dict]) -> bool:
+    return any(v == AUTO for p in params.values() for v in p.values())
 
 
 def random_free_starts(scenario, n: int, seed: int = 0, margin: float = 0.0) -> np.ndarray:
@@ -132,6 +199,14 @@ def plan(scenario, controllers: list[str], params: dict | None = None, scen: str
         if starts < 1:
             raise UserError(f"--starts must be >= 1, got {starts}")
         pts = random_free_starts(scenario, starts, seed, margin)
+        if _has_auto(resolved):
+            from ..field import solve_field
+
+            gains = path_gains(solve_field(scenario), pts, duration, max(scenario.world.width, scenario.world.height))
+            if dt is None:
+                common["dts"] = auto_dt(resolved, gains)
+            resolved = resolve_auto(resolved, gains)
+            common["params"] = resolved
         chunks = np.array_split(np.arange(len(pts)), max(1, min(len(pts), 4 * max(1, workers))))
         for ch in chunks:
             if len(ch):
@@ -198,10 +273,17 @@ def run_task(task: dict) -> list[dict]:
         sc = base
         fld = _field(sc, task["scenario"])
     view = MapGeometry(sc)
+    params = task["params"]
+    dts = task.get("dts") or {}
+    if _has_auto(params):
+        gains = path_gains(fld, starts, task["duration"], max(sc.world.width, sc.world.height))
+        if task["dt"] is None:
+            dts = auto_dt(params, gains)
+        params = resolve_auto(params, gains)
     rows = []
     for c in task["controllers"]:
-        res = simulate_batch(view, starts, [(c, task["params"].get(c, {}))], field=fld,
-                             duration=task["duration"], dt=task["dt"])
+        dt = task["dt"] if dts.get(c) is None else dts[c]
+        res = simulate_batch(view, starts, [(c, params.get(c, {}))], field=fld, duration=task["duration"], dt=dt)
         for j in range(len(starts)):
             rows.append(_row(task, indices[j], c, starts[j], goal, str(res.status[0, j]),
                              settling=res.settling_time_s[0, j], path=res.path_length_m[0, j],

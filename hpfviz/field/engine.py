@@ -15,20 +15,11 @@ import numpy as np
 from numba import njit
 
 from .grid import Grid
-from .guidance import (
-    ROUNDOFF,
-    FieldStats,
-    TraceBatch,
-    add_ghosts,
-    cell_descent,
-    clip_border,
-    goal_guidance,
-    sample_reflected,
-    start_descent,
-    trace_batch,
-    unitize,
-)
+from .guidance import ROUNDOFF, FieldStats, TraceBatch, trace_batch, unitize
 from .problem import Problem, build_problem
+from .sampling import build_faces, centre_values, face_flux, rest_point, sample_faces
+from .trace import PollockTrace, pollock_many, pollock_trace
+from ..errors import UserError
 from .solvers import SolveInfo, TerminalSolver, one_blas_thread, rel_residual, solve_linear
 
 
@@ -37,12 +28,14 @@ class Field:
     """A solved harmonic potential on a grid.
 
     ``potential (ny, nx)`` the true harmonic V (dimensionless, NaN off ``free``);
-    ``descent (ny, nx, 2)`` = -grad V per cell [1/m] (x, y components) from the flatness-
-    remedied field (see :mod:`hpfviz.field.flatness`), 0 on the goal cells; obstacle cells next
-    to free space hold ghost vectors (normal component reflected) so that plain bilinear
-    sampling of this array respects walls two or more cells thick; :meth:`guidance` applies
-    the reflection per query instead, exact for one-cell walls too; ``blocked``/``free`` ``(ny, nx)`` bool; ``start``,
-    ``goal`` (x, y) [m]; ``start_cells``/``goal_cells`` ``(ny, nx)`` bool terminal disks.
+    ``faces (ny, nx, 6)`` the guidance as face values per cell (the RT0 field of the
+    finite-volume fluxes, flatness-remedied: :mod:`hpfviz.field.sampling`), which
+    :meth:`guidance`, the simulator and :meth:`trace` all sample; ``descent (ny, nx, 2)`` that
+    guidance at the cell centres [1/m] (x, y components): for ordinary cells the central
+    difference -grad V, on the start cells their launch vector, near the goal pointing at the
+    goal point, off the domain the push-out vectors; ``blocked``/``free`` ``(ny, nx)`` bool;
+    ``start``, ``goal`` (x, y) [m]; ``start_cells``/``goal_cells`` ``(ny, nx)`` bool terminal
+    disks; ``equilibrium`` (x, y) [m] the one rest point of the guidance, the goal point.
     """
 
     grid: Grid
@@ -53,6 +46,7 @@ class Field:
     free: np.ndarray
     potential: np.ndarray
     descent: np.ndarray
+    faces: np.ndarray
     info: SolveInfo
     stats: FieldStats
     start_cells: np.ndarray
@@ -65,37 +59,23 @@ class Field:
 
     # ------------------------------------------------------------------ sampling
     def guidance(self, points, t=None, unit: bool = False) -> np.ndarray:
-        """-grad V [1/m] bilinearly sampled at world ``points (N, 2)`` [m] -> ``(N, 2)``.
-
-        ``t`` is accepted and ignored (a time-varying analytic field shares this signature).
-        ``unit=True`` returns unit vectors (0 where |grad V| = 0).  Points in obstacles or
-        outside the world get the ghost / clamped nearest values, never NaN.  With
-        ``goal_point`` (``solve(..., goal_point=True)``) the samples near the goal point at the
-        goal *point* and vanish exactly there (:func:`~hpfviz.field.guidance.goal_guidance`);
-        the per-cell ``descent`` array (the compiled sim) keeps 0 on the goal cells, i.e. its
-        equilibrium is the goal cell (off by default so the sim's numpy and compiled engines,
-        which read ``guidance()`` and ``descent`` respectively, agree)."""
-        p = np.atleast_2d(np.asarray(points, dtype=float))
-        h = self.grid.resolution
-        g = np.nan_to_num(sample_reflected(self.descent, self.free, h, p))
-        if self.goal_point:
-            g = goal_guidance(g, p, self.goal, self.goal_cells, h, self._goal_scale())
+        """-grad V [1/m] at world ``points (N, 2)`` [m] -> ``(N, 2)``, interpolated from the face
+        fluxes (:func:`~hpfviz.field.sampling.sample_faces`): its normal component is
+        continuous across faces and never points into a wall, and it vanishes at the goal
+        point.  ``t`` is accepted and ignored (a time-varying analytic field shares this
+        signature).  ``unit=True`` returns unit vectors (0 where |grad V| = 0).  Points in
+        obstacles see the push-out field, points outside the world the border's values."""
+        g = sample_faces(self.faces, self.grid.resolution, np.atleast_2d(np.asarray(points, dtype=float)))
         return unitize(g) if unit else g
 
-    def _goal_scale(self) -> float:
-        """Mean |descent| [1/m] of the domain cells next to the goal cells (cached)."""
-        s = self._cache.get("goal_scale")
-        if s is None:
-            gc = self.goal_cells
-            nb = np.zeros_like(gc)
-            nb[1:, :] |= gc[:-1, :]
-            nb[:-1, :] |= gc[1:, :]
-            nb[:, 1:] |= gc[:, :-1]
-            nb[:, :-1] |= gc[:, 1:]
-            nb &= self.free & ~gc
-            s = float(np.linalg.norm(self.descent[nb], axis=1).mean()) if nb.any() else 0.0
-            self._cache["goal_scale"] = s
-        return s
+    @property
+    def equilibrium(self) -> tuple[float, float]:
+        """The rest point of the guidance [m] (where the unit scaling tapers): the goal point,
+        or within a quarter cell of it inside its cell when it lies near a cell face."""
+        eq = self._cache.get("equilibrium")
+        if eq is None:
+            eq = self._cache["equilibrium"] = rest_point(self.faces, self.grid.resolution, self.goal)
+        return eq
 
     def value(self, points) -> np.ndarray:
         """Potential V (N,) at world points: the value of the containing cell (NaN off ``free``)."""
@@ -110,29 +90,50 @@ class Field:
         """Default trace budget [m]: the length of a path through every free cell, plus slack."""
         return float(self.stats.free_cells) * self.grid.resolution + 4.0 * (self.grid.width + self.grid.height)
 
-    def trace_many(self, starts, *, step=None, max_length=None) -> TraceBatch:
-        """Kinematic traces (eq. 2, normalised steps) from ``starts (N, 2)`` [m], vectorised."""
+    def trace_many(self, starts, *, step=None, max_length=None, method: str = "pollock") -> TraceBatch:
+        """Kinematic traces (eq. 2) from ``starts (N, 2)`` [m], compiled.  ``method`` 'pollock'
+        (exact, cell by cell: :mod:`hpfviz.field.trace`; ``steps`` counts cells crossed) or
+        'rk2' (normalised midpoint steps of ``step`` [m], default h/2, up to ``max_length``)."""
         h = self.grid.resolution
+        st = np.atleast_2d(np.asarray(starts, dtype=float))
+        if method == "pollock":
+            budget = None if max_length is None else max(1, int(np.ceil(4.0 * max_length / h)))
+            reached, crossed, end, entered, length, _, _ = pollock_many(self.faces, self.free, self.goal_cells, h, st,
+                                                                    self.goal, max_cells=budget)
+            return TraceBatch(reached=reached, steps=crossed, end=end, entered_obstacle=entered, length=length)
+        if method != "rk2":
+            raise UserError(f"trace method must be 'pollock' or 'rk2', not {method!r}")
         step = 0.5 * h if step is None else float(step)
         if max_length is None:
             max_length = self.default_max_length()
-        max_steps = int(np.ceil(max_length / step))
-        return trace_batch(
-            self.descent, self.free, self.blocked, h, np.atleast_2d(starts), self.goal, self.goal_radius(),
-            step=step, max_steps=max_steps,
-        )
+        return trace_batch(self.faces, self.blocked | ~self.free, h, st, self.goal, self.goal_radius(),
+                           step=step, max_steps=int(np.ceil(max_length / step)))
 
-    def trace(self, start=None, *, max_length=None, step=None) -> np.ndarray:
+    def trace_exact(self, start=None, *, max_cells: int | None = None) -> PollockTrace:
+        """The exact streamline from ``start`` (x, y) [m] (default the scenario start), with the
+        cells it crosses, the face it leaves each by and the time spent in each
+        (:class:`~hpfviz.field.trace.PollockTrace`)."""
+        start = self.start if start is None else start
+        return pollock_trace(self.faces, self.free, self.goal_cells, self.grid.resolution, start, self.goal,
+                             max_cells=max_cells)
+
+    def trace(self, start=None, *, max_length=None, step=None, method: str = "pollock") -> np.ndarray:
         """Kinematic path x' = -grad V (eq. 2) from ``start`` (x, y) [m] (default the
-        scenario start) -> ``(M, 2)`` points [m]; normalised RK2 steps of ``step`` (default
-        h/2); stops within a cell of the goal, when stuck, or after ``max_length`` [m]."""
+        scenario start) -> ``(M, 2)`` points [m].  ``method`` 'pollock' (default): the exact
+        streamline, cell by cell in closed form, ending at the goal point
+        (:meth:`trace_exact`); 'rk2': normalised midpoint steps of ``step`` (default h/2),
+        stopping within a cell of the goal, when stuck, or after ``max_length`` [m]."""
         h = self.grid.resolution
         start = self.start if start is None else start
+        if method == "pollock":
+            return self.trace_exact(start).points
+        if method != "rk2":
+            raise UserError(f"trace method must be 'pollock' or 'rk2', not {method!r}")
         step = 0.5 * h if step is None else float(step)
         if max_length is None:
             max_length = self.default_max_length()
         _, path = trace_batch(
-            self.descent, self.free, self.blocked, h, np.atleast_2d(start), self.goal, self.goal_radius(),
+            self.faces, self.blocked | ~self.free, h, np.atleast_2d(start), self.goal, self.goal_radius(),
             step=step, max_steps=int(np.ceil(max_length / step)), keep_path=True,
         )
         return path
@@ -237,17 +238,13 @@ def _solve(
     direction_deg, strength); ``warm`` a previous Field (initial guess / factor reuse);
     ``progress(iteration, residual)`` optional callback; ``flatness`` 'relative' (nested
     relative re-solves, :mod:`hpfviz.field.flatness`) or 'none'; ``start_outflow`` (default on)
-    removes the start singularity: the start set covers the start point's bilinear stencil and
-    its cells carry the outflow direction (:func:`~hpfviz.field.problem.terminal_sets`,
-    :func:`~hpfviz.field.guidance.start_descent`), so a robot at rest at the start moves toward
-    the goal from its first step.  (Without it, a start off a cell centre samples the source's
-    neighbours, which all point *away* from it: in the empty room NADF from random starts ran
-    away first and 2 of 12 collided.  A start at a cell centre keeps its single cell and its
-    solved vector.  Not applied with NAHPF regions.)  ``goal_point`` makes
-    :meth:`Field.guidance` lead to the goal point rather than its cell (see there).
+    makes the start set cover the start point's bilinear stencil
+    (:func:`~hpfviz.field.problem.terminal_sets`; a start at a cell centre keeps its single
+    cell; not applied with NAHPF regions).  The source cells carry one launch vector, the
+    outflow direction (:func:`~hpfviz.field.sampling.build_faces`), so a robot at rest at the
+    start moves toward the goal from its first step.  ``goal_point`` is accepted for
+    compatibility: the face-flux guidance always comes to rest at the goal point.
     """
-    from ..errors import UserError
-
     t0 = time.perf_counter()
     h = grid.resolution
     r = 0.5 * h if terminal_radius is None else float(terminal_radius)
@@ -267,31 +264,32 @@ def _solve(
                                 progress=progress)
     if flatness not in ("relative", "none"):
         raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
-    g_raw = cell_descent(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
+    Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
+    g_raw = np.zeros(V.shape + (2,))
+    g_raw[..., 0] = 0.5 * (Fx[:, 1:] + Fx[:, :-1])  # the central difference -grad V per cell
+    g_raw[..., 1] = 0.5 * (Fy[1:, :] + Fy[:-1, :])
+    g_raw[~prob.domain] = 0.0
     mn, med, flat = raw_stats(V, g_raw, prob.domain, g_cells, blocked, h, floor=10.0 * info.residual)
     levels = 0
-    g = g_raw
     if flatness == "relative":  # a no-op when every cell is resolved
-        from .flatness import relative_descent
+        from .flatness import relative_faces
 
-        g, levels = relative_descent(prob, V, g_raw, method="direct")
-    g = g.copy()
-    g[g_cells] = 0.0
-    if start_outflow and not regions:
-        g = start_descent(g, s_cells, prob.domain, h, start)  # the outflow direction at the start point
-    mag = magnitudes(g, prob.domain & ~g_cells) if (prob.domain & ~g_cells).any() else np.zeros(1)
+        Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="direct")
+    # the V = 1 source cells get a launch vector (a Dirichlet start is not held: no source)
+    faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
+    descent = centre_values(faces)
+    inner = prob.domain & ~g_cells
+    mag = magnitudes(descent, inner) if inner.any() else np.zeros(1)
     stats = FieldStats(
         min_grad=mn, median_grad=med, flat_cells=flat,
         free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),
         remedy=flatness if levels > 0 else "none", remedy_levels=levels,
         flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
     )
-    g = clip_border(np.where(prob.domain[..., None], g, 0.0), prob.domain)  # no flow across the world's edge
-    descent = add_ghosts(g, prob.domain)  # ghosts for plain-bilinear consumers (hpfviz.sim)
     info.solve_s = time.perf_counter() - t0
     return Field(
         grid=grid, bc=bc, start=tuple(map(float, start)), goal=tuple(map(float, goal)), blocked=blocked,
-        free=prob.domain.copy(), potential=V, descent=descent, info=info, stats=stats,
+        free=prob.domain.copy(), potential=V, descent=descent, faces=faces, info=info, stats=stats,
         start_cells=s_cells, goal_cells=g_cells, terminal_radius=r, regions=regions, goal_point=bool(goal_point),
         problem=prob,
         _cache={"terminal_solver": ts} if (ts := getattr(info, "_terminal_solver", None)) is not None else {},

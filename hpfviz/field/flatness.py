@@ -19,8 +19,8 @@ an exact domain-decomposition identity, not an approximation):
 3. Recurse on the cells of D still unresolved relative to delta's scale, until every cell is
    resolved (or the data are exactly constant: a truly flat, e.g. symmetric, region).
 
-Gradients are differences, so the reference cancels: the descent assembled from the levels is
-the descent of the *true* harmonic V, with its physical magnitude (e.g. 1e-55 /m; doubles
+Gradients are differences, so the reference cancels: the face fluxes assembled from the levels
+are those of the *true* harmonic V, with their physical magnitude (e.g. 1e-55 /m; doubles
 reach 1e-308), and ``Field.potential`` stays the plain V.  Each level shrinks D by ~THETA in
 field scale, so 40 widths need ~10 levels of ever smaller sparse solves.
 
@@ -37,8 +37,8 @@ from __future__ import annotations
 import numpy as np
 
 from .grid import Grid
-from .guidance import cell_descent, face_differences
 from .problem import Problem
+from .sampling import face_differences, face_flux
 
 THETA = 1e-6
 """Relative face difference below which a cell is re-solved at the next level."""
@@ -63,19 +63,21 @@ def _ring(D: np.ndarray, domain: np.ndarray) -> np.ndarray:
     return nb & domain & ~D
 
 
-def relative_descent(prob: Problem, V: np.ndarray, g: np.ndarray, *, method: str = "direct"):
-    """Remedied descent ``(ny, nx, 2)`` [1/m] and the deepest nesting level used.
+def relative_faces(prob: Problem, V: np.ndarray, Fx: np.ndarray, Fy: np.ndarray, *, method: str = "direct"):
+    """Remedied face fluxes ``(Fx (ny, nx+1), Fy (ny+1, nx))`` [1/m] and the deepest nesting
+    level used.
 
-    ``prob`` the solved problem, ``V (ny, nx)`` its solution, ``g`` the raw descent
-    (:func:`hpfviz.field.guidance.cell_descent`).  Cells already resolved keep ``g``.  Each
-    4-connected unresolved component gets its own reference and scale (a stack of sub-problems,
-    each solved exactly and independently)."""
+    ``prob`` the solved problem, ``V (ny, nx)`` its solution, ``Fx``/``Fy`` its raw face fluxes
+    (:func:`hpfviz.field.sampling.face_flux`).  Faces of resolved cells keep their value; every
+    face touching an unresolved cell takes the value of the nested solve that resolves it.
+    Each 4-connected unresolved component gets its own reference and scale (a stack of
+    sub-problems, each solved exactly and independently)."""
     from scipy import ndimage
 
     from .engine import solve_problem
 
     h = prob.grid.resolution
-    g = g.copy()
+    Fx, Fy = Fx.copy(), Fy.copy()
     W0 = np.where(prob.domain, V, 0.0)
     # stack items: (y0, x0, W, region, wall_value, fixed, scale, level); arrays cropped to a box
     stack = [(0, 0, W0, prob.domain, prob.wall_value, prob.fixed & prob.domain, 1.0, 0)]
@@ -118,18 +120,24 @@ def relative_descent(prob: Problem, V: np.ndarray, g: np.ndarray, *, method: str
                 cx=scx, cy=scy, wall_c=prob.wall_c, wall_value=wall_value - ref,
             )
             # Faces from ring cells to domain cells outside D | ring count as walls here; they
-            # only enter ring rows, which are fixed, so D's equations are exactly the original.
-            # A box edge that is not the grid edge only ever touches ring or non-domain cells.
+            # touch no cell of D, whose faces alone are taken from this level.  A box edge that
+            # is not the grid edge only ever touches ring or non-domain cells.
             n_d = int(D.sum())
             delta, _ = solve_problem(sub, method=method if n_d < 200_000 else "amg", tol=1e-13)
             delta = np.where(sub_dom, delta, 0.0)
-            gd = cell_descent(delta, sub_dom, scx, scy, h, sub.wall_c, sub.wall_value)
+            fxd, fyd = face_flux(delta, sub_dom, scx, scy, h, sub.wall_c, sub.wall_value)
+            mx = np.zeros(fxd.shape, dtype=bool)
+            mx[:, 1:] |= D
+            mx[:, :-1] |= D
+            my = np.zeros(fyd.shape, dtype=bool)
+            my[1:, :] |= D
+            my[:-1, :] |= D
             gy0, gx0 = oy + y0, ox + x0
-            gview = g[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0)]
-            gview[D] = gd[D]
+            Fx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = fxd[mx]
+            Fy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = fyd[my]
             deepest = max(deepest, level + 1)
             stack.append((gy0, gx0, delta, sub_dom, sub.wall_value, fixed, new_scale, level + 1))
-    return g, deepest
+    return Fx, Fy, deepest
 
 
 def _faces(mask: np.ndarray, axis: int) -> np.ndarray:

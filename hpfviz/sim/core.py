@@ -129,31 +129,37 @@ def sample_potential(field, points: np.ndarray) -> np.ndarray | None:
 
 
 class GridGuidance:
-    """Lean bilinear sampler of a grid field's ``descent (ny, nx, 2)`` array, identical to
-    ``Field.guidance`` (cell-centred bilinear, clamped outside) but without its per-call
+    """Lean sampler of a grid field's face-flux guidance ``faces (ny, nx, 6)``, identical to
+    ``Field.guidance`` (:func:`hpfviz.field.sampling.sample_faces`) but without its per-call
     overhead: the single-robot loop calls it 4 times per RK4 step."""
 
     def __init__(self, field):
         self.field = field
-        self.d = np.ascontiguousarray(np.nan_to_num(np.asarray(field.descent, dtype=float)))
+        self.d = np.ascontiguousarray(np.nan_to_num(np.asarray(field.faces, dtype=float)))
         self.h = float(field.grid.resolution)
+        self.ih = 1.0 / self.h  # as the compiled kernel: x * (1/h), so both pick the same cell at a face
         self.ny, self.nx = self.d.shape[:2]
         self.goal = field.goal
 
     def guidance(self, points, t=None, unit=False):
         p = np.atleast_2d(points)
-        if len(p) != 1 or unit or self.nx < 2 or self.ny < 2:
+        if len(p) != 1 or unit:
             return self.field.guidance(p, t=t, unit=unit)
-        fx = min(max(float(p[0, 0]) / self.h - 0.5, 0.0), self.nx - 1.0)
-        fy = min(max(float(p[0, 1]) / self.h - 0.5, 0.0), self.ny - 1.0)
-        if math.isnan(fx) or math.isnan(fy):
-            return self.field.guidance(p, t=t, unit=unit)
-        i0 = min(int(fx), self.nx - 2)
-        j0 = min(int(fy), self.ny - 2)
-        tx, ty = fx - i0, fy - j0
-        blk = self.d[j0:j0 + 2, i0:i0 + 2]
-        w = np.array([[(1 - tx) * (1 - ty), tx * (1 - ty)], [(1 - tx) * ty, tx * ty]])
-        return (blk * w[..., None]).sum(axis=(0, 1))[None, :]
+        fx, fy = float(p[0, 0]) * self.ih, float(p[0, 1]) * self.ih
+        fx = 0.0 if not fx > 0.0 else min(fx, float(self.nx))
+        fy = 0.0 if not fy > 0.0 else min(fy, float(self.ny))
+        i, j = min(int(fx), self.nx - 1), min(int(fy), self.ny - 1)
+        c = self.d[j, i]
+        return np.array([[_axis(c[0], c[1], c[4], fx - i), _axis(c[2], c[3], c[5], fy - j)]])
+
+
+def _axis(lo, hi, z, s):
+    """One component of the face-flux guidance in a cell (:func:`hpfviz.field.sampling.sample_rt`)."""
+    if z < 0.0:
+        return lo + (hi - lo) * s
+    if s < z:
+        return lo * (z - s) / z
+    return hi * (s - z) / (1.0 - z)
 
 
 class Context:
@@ -174,7 +180,7 @@ class Context:
             field = solve_field(scenario)
         self.field = field
         self.analytic = getattr(field, "grid", None) is None
-        self.sampler = GridGuidance(field) if hasattr(field, "descent") and not self.analytic else field
+        self.sampler = GridGuidance(field) if hasattr(field, "faces") and not self.analytic else field
         entry = MODELS.get(self.controller.model)
         if entry is None:
             raise UserError(f"controller {self.controller.name} drives the {self.controller.model} model, "
@@ -190,14 +196,9 @@ class Context:
         self.slip = check_slip(slip, self.model)
         goal = getattr(field, "goal", None) if hasattr(field, "goal") else getattr(scenario, "goal", None)
         self.goal = None if goal is None else np.asarray(goal, dtype=float)
-        self.taper_goal = self.goal
-        grid = getattr(field, "grid", None)
-        if self.goal is not None and grid is not None and hasattr(grid, "cell_of"):
-            # The grid field's equilibrium is the centre of the goal cell (grad V := 0 there,
-            # NOTES 1), not the goal point: the unit scaling tapers to it, so a unit-scaled
-            # robot comes to rest instead of circling a goal that sits off the cell centre.
-            iy, ix = grid.cell_of(self.goal[None, :])[0]
-            self.taper_goal = np.array(grid.center_of(int(iy), int(ix)))
+        # the unit scaling tapers toward the guidance's rest point (the goal point of a grid field)
+        eq = getattr(field, "equilibrium", None)
+        self.taper_goal = self.goal if eq is None else np.asarray(eq, dtype=float)
         # an analytic field (the road) has no walls: the world border is not an obstacle there
         world = None if self.analytic else getattr(scenario, "world", None)
         # exact collision geometry: obstacles, plus a map's blocked cells when the scenario has one

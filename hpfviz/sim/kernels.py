@@ -1,8 +1,8 @@
 """Compiled (numba) RK4 for many point robots at once: the hot path of batches and single runs.
 
 One kernel advances N independent point robots, each with its own controller code and
-parameters, on one grid field's descent array (bilinear between cell centres, clamped, as
-``Field.guidance``), with the exact obstacle geometry (rectangles, circles, polygons, outer
+parameters, on one grid field's face-flux guidance (``Field.faces``, sampled as
+``Field.guidance``: :func:`hpfviz.field.sampling.sample_rt`), with the exact obstacle geometry (rectangles, circles, polygons, outer
 walls) checked after every step.  The laws are the same as the Python controllers in
 ``hpfviz.control`` (a test compares both paths):
 
@@ -38,38 +38,16 @@ import types
 import numpy as np
 from numba import njit, prange
 
+from ..field.sampling import sample_rt
+
 CODES = {"kinematic": 0, "linear-damping": 1, "nadf": 2, "sliding-mode": 3}
 RUNNING, REACHED, COLLIDED = 0, 1, 2
 LANES = 64  # round-robin lanes of the parallel kernel (load balance across threads)
 
 
-# Hot-path helpers: ``_sample`` and ``_deriv`` touch the descent array and are inlined at the
-# numba IR level (a call with array arguments costs reference counting, ~40 ns, 4x per step);
-# the others take scalars only, which LLVM inlines by itself.
-@njit(cache=True, inline="always")
-def _sample(desc, ih, x, y):
-    """-grad V (bilinear, clamped) at (x, y) [m]; ``ih`` = 1 / cell size [1/m] (a product, not
-    a division: divisions are the slow instructions here)."""
-    ny, nx = desc.shape[0], desc.shape[1]
-    fx = x * ih - 0.5
-    fy = y * ih - 0.5
-    fx = min(max(fx, 0.0), nx - 1.0)
-    fy = min(max(fy, 0.0), ny - 1.0)
-    i0 = min(int(fx), max(nx - 2, 0))
-    j0 = min(int(fy), max(ny - 2, 0))
-    i1 = min(i0 + 1, nx - 1)
-    j1 = min(j0 + 1, ny - 1)
-    tx = fx - i0
-    ty = fy - j0
-    w00 = (1 - tx) * (1 - ty)
-    w01 = tx * (1 - ty)
-    w10 = (1 - tx) * ty
-    w11 = tx * ty
-    gx = desc[j0, i0, 0] * w00 + desc[j0, i1, 0] * w01 + desc[j1, i0, 0] * w10 + desc[j1, i1, 0] * w11
-    gy = desc[j0, i0, 1] * w00 + desc[j0, i1, 1] * w01 + desc[j1, i0, 1] * w10 + desc[j1, i1, 1] * w11
-    return gx, gy
-
-
+# Hot-path helpers: ``sample_rt`` (the face-flux guidance, hpfviz.field.sampling) and ``_deriv``
+# touch the field array and are inlined at the numba IR level (a call with array arguments costs
+# reference counting, ~40 ns, 4x per step); the others take scalars only, which LLVM inlines.
 @njit(cache=True, inline="always")
 def _scaled(gx, gy, x, y, scaling, K, a, tgx, tgy, has_goal):
     if scaling == 0.0:
@@ -121,9 +99,9 @@ def _control(code, p3, p4, p5, p6, vx, vy, ux, uy):
 
 
 @njit(cache=True, inline="always")
-def _deriv(desc, ih, code, q, minv, x, y, vx, vy, tgx, tgy, has_goal):
+def _deriv(rt, ih, code, q, minv, x, y, vx, vy, tgx, tgy, has_goal):
     # q = (scaling, K, a, p3, p4, p5, p6) as a tuple of floats; ih = 1 / cell size [1/m]
-    gx, gy = _sample(desc, ih, x, y)
+    gx, gy = sample_rt(rt, ih, x, y)
     ux, uy = _scaled(gx, gy, x, y, q[0], q[1], q[2], tgx, tgy, has_goal)
     fx, fy = _control(code, q[3], q[4], q[5], q[6], vx, vy, ux, uy)
     if code == 0:
@@ -217,7 +195,7 @@ def _clear_fast(x, y, bound, lb, inv_hl, rects, circles, pverts, poffs, width, h
     return min(cw, shape_clearance(x, y, rects, circles, pverts, poffs)), True
 
 
-def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
+def rk4_points(rt, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
                rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
                status, t_end, last_out, min_clear, path_len):
     """Advance robots ``X (N, 4)`` in place by up to ``nsteps`` RK4 steps of ``dt`` [s].
@@ -238,13 +216,13 @@ def rk4_points(desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goa
     nt = max(1, min(LANES, n))
     for k in prange(nt):
         for i in range(k, n, nt):
-            _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
+            _robot(i, rt, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
                    rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
                    status, t_end, last_out, min_clear, path_len)
 
 
 @njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
+def _robot(i, rt, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
            rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
            status, t_end, last_out, min_clear, path_len):
     """Robot ``i`` of :func:`rk4_points`: one compiled body for the serial and the parallel
@@ -262,7 +240,7 @@ def _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal
     e2 = eps[i] * eps[i]
     x, y, vx, vy = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
     if code == 0:
-        _, _, _, _, vx, vy = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
+        _, _, _, _, vx, vy = _deriv(rt, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
     c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)
     mc = c
     cexact = True
@@ -276,12 +254,12 @@ def _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal
         st = COLLIDED
     k = 0
     while k < nsteps and st == RUNNING:
-        a1, b1, c1, d1, _, _ = _deriv(desc, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
-        a2, b2, c2, d2, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
+        a1, b1, c1, d1, _, _ = _deriv(rt, ih, code, prm, mi, x, y, vx, vy, gxl, gyl, has_goal)
+        a2, b2, c2, d2, _, _ = _deriv(rt, ih, code, prm, mi, x + 0.5 * dt * a1, y + 0.5 * dt * b1,
                                       vx + 0.5 * dt * c1, vy + 0.5 * dt * d1, gxl, gyl, has_goal)
-        a3, b3, c3, d3, _, _ = _deriv(desc, ih, code, prm, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
+        a3, b3, c3, d3, _, _ = _deriv(rt, ih, code, prm, mi, x + 0.5 * dt * a2, y + 0.5 * dt * b2,
                                       vx + 0.5 * dt * c2, vy + 0.5 * dt * d2, gxl, gyl, has_goal)
-        a4, b4, c4, d4, _, _ = _deriv(desc, ih, code, prm, mi, x + dt * a3, y + dt * b3,
+        a4, b4, c4, d4, _, _ = _deriv(rt, ih, code, prm, mi, x + dt * a3, y + dt * b3,
                                       vx + dt * c3, vy + dt * d3, gxl, gyl, has_goal)
         nx_ = x + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
         ny_ = y + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
@@ -304,7 +282,7 @@ def _robot(i, desc, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal
             nvy = vy + s * (nvy - vy)
             st = COLLIDED
         if code == 0 and st == RUNNING:
-            _, _, _, _, nvx, nvy = _deriv(desc, ih, code, prm, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
+            _, _, _, _, nvx, nvy = _deriv(rt, ih, code, prm, mi, nx_, ny_, 0.0, 0.0, gxl, gyl, has_goal)
         pl += math.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
         mc = min(mc, cn)
         x, y, vx, vy, c, cexact, t = nx_, ny_, nvx, nvy, cn, exact, t1

@@ -11,15 +11,18 @@ def test_no_flux_into_obstacles_at_wall_faces(small_room):
     b, g, s, goal = small_room
     f = solve(b, g, s, goal, method="direct")
     h = g.resolution
-    # every face between a free cell and a blocked cell: sample at the face midpoint
+    # every face between a free cell and a blocked cell: sample at the face midpoint (from the
+    # free side: a point exactly on the face belongs to the blocked cell, whose push-out field
+    # points away from the wall)
     iy, ix = np.nonzero(f.free[:, :-1] & b[:, 1:])  # blocked to the east
-    pts = np.stack([(ix + 1.0) * h, (iy + 0.5) * h], axis=1)
+    pts = np.stack([(ix + 1.0 - 1e-9) * h, (iy + 0.5) * h], axis=1)
+    assert np.all(f.guidance(pts + [2e-9 * h, 0.0])[:, 0] <= 0.0)
     v = f.guidance(pts)
     assert len(pts) > 10
-    assert np.max(np.abs(v[:, 0])) <= 1e-12 * np.max(np.abs(f.descent))
+    assert np.max(np.abs(v[:, 0])) <= 1e-8 * np.max(np.abs(f.descent))
     iy, ix = np.nonzero(f.free[:-1, :] & b[1:, :])  # blocked to the north
-    v = f.guidance(np.stack([(ix + 0.5) * h, (iy + 1.0) * h], axis=1))
-    assert np.max(np.abs(v[:, 1])) <= 1e-12 * np.max(np.abs(f.descent))
+    v = f.guidance(np.stack([(ix + 0.5) * h, (iy + 1.0 - 1e-9) * h], axis=1))
+    assert np.max(np.abs(v[:, 1])) <= 1e-8 * np.max(np.abs(f.descent))
     # the tangential component is kept (the wall does not stop the flow along it)
     assert np.max(np.abs(v[:, 0])) > 0
 

@@ -34,17 +34,17 @@ def test_start_moves_toward_goal(h, controller):
 
 @pytest.mark.parametrize("offset", [(-0.3, -0.3), (0.45, -0.2), (0.0, 0.0), (-0.1, 0.4)])
 def test_start_point_samples_outflow_direction(offset):
-    """At the start point, wherever it lies in its cell, the plain bilinear sample of
-    ``descent`` (what the compiled sim reads) and ``guidance()`` point toward the goal (before:
-    0.3 cells off the centre the lower-left neighbour's outward vector won)."""
-    from hpfviz.field.guidance import bilinear
+    """At the start point, wherever it lies in its cell, ``guidance()`` and the compiled
+    simulator's sampler point toward the goal (a start cell's own RT0 field would have a
+    stagnation point inside it: the source cells carry the launch vector instead)."""
+    from hpfviz.field.sampling import sample_rt
 
     sc = empty_room(0.25)
     h = sc.world.resolution
     sc.start = [(8.5 + offset[0]) * h, (8.5 + offset[1]) * h]
     field = solve_field(sc, start_outflow=True)
     to_goal = np.asarray(sc.goal) - np.asarray(sc.start)
-    for g in (bilinear(field.descent, h, np.array([sc.start]))[0], field.guidance([sc.start])[0]):
+    for g in (np.array(sample_rt(field.faces, 1.0 / h, *sc.start)), field.guidance([sc.start])[0]):
         assert g @ to_goal > 0.9 * np.linalg.norm(g) * np.linalg.norm(to_goal)
 
 

@@ -44,7 +44,9 @@ def test_kinematic_reference_path(runs):
     m = runs["kinematic"].metrics
     assert runs["kinematic"].status == "reached"
     assert m["path_length_m"] == pytest.approx(20.0, abs=0.5)
-    assert m["min_clearance_m"] >= 0.44
+    # 0.44 m with a cell-centred gradient; the face-flux streamline of the same potential passes
+    # the wall's end 1.6 cm closer (its tangential component is constant across each cell)
+    assert m["min_clearance_m"] >= 0.42
 
 
 def test_small_damping_collides(runs):

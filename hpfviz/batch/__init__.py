@@ -97,7 +97,8 @@ def path_gains(field, starts, duration: float, world_size: float) -> dict[str, f
     corridors make ``T1`` large and so K, and the same K then drives the robot fast where the
     field is steep: the default step ``dt`` (0.01 s) is lowered, CFL-like, so that no step at
     the fastest guidance speed ``K max|grad V|`` (raw) or ``a`` (unit) covers more than half a
-    cell; it stays within the step cap."""
+    cell; it stays within the step cap, and K is capped where even that step would be too long
+    (the slowest starts then time out)."""
     from .. import limits
     from ..field.trace import pollock_many
 
@@ -108,10 +109,13 @@ def path_gains(field, starts, duration: float, world_size: float) -> dict[str, f
     k_room = (float(world_size) / TIME_CONSTANT_S) ** 2
     k_path = float(t1[reached].max()) / target if reached.any() else 0.0
     a_path = float(length[reached].max()) / target if reached.any() else 0.0
-    K = round(min(max(k_room, k_path), 1e4), 4)
-    a = round(min(max(0.1, a_path), 1e3), 4)
     gmax = float(np.abs(field.faces[..., :4][field.free]).max()) if field.free.any() else 0.0
     dt_min = float(duration) / limits.MAX_STEPS
+    # no K beyond what the step cap can integrate (half a cell per step at the finest step):
+    # starts slower than that time out rather than every run going unstable
+    k_cap = 0.5 * h / (dt_min * gmax) if gmax > 0 else 1e4
+    K = round(min(max(k_room, min(k_path, k_cap)), 1e4), 4)
+    a = round(min(max(0.1, a_path), 1e3), 4)
     dt_raw = DEFAULT_DT_S if K * gmax <= 0 else min(DEFAULT_DT_S, 0.5 * h / (K * gmax))
     dt_unit = min(DEFAULT_DT_S, 0.5 * h / a)
     return {"K": K, "a": a, "dt_raw": max(dt_raw, dt_min), "dt_unit": max(dt_unit, dt_min)}

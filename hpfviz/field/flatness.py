@@ -44,6 +44,8 @@ THETA = 1e-6
 """Relative face difference below which a cell is re-solved at the next level."""
 
 MAX_LEVELS = 80
+ESCAPE_FRACTION = 1e-3
+"""Escape flow of an exactly flat region, relative to the flux just outside it (``_escape_flow``)."""
 
 
 def resolved_cells(W, region, cx, cy, wall_c, wall_value, scale) -> np.ndarray:
@@ -108,8 +110,9 @@ def relative_faces(prob: Problem, V: np.ndarray, Fx: np.ndarray, Fy: np.ndarray,
             ref = wall_value if prob.wall_c else float(np.mean(Wb[ring]))
             data = Wb[ring] - ref
             new_scale = float(np.max(np.abs(data))) if prob.wall_c else float(np.max(data) - np.min(data))
-            if not new_scale > 0:
-                continue  # exactly constant data: the field is truly flat here
+            if not new_scale > 0:  # exactly constant data: V is exactly constant in D, no flux
+                _escape_flow(Fx, Fy, D, ring, oy + y0, ox + x0)
+                continue
             sub_dom = D | ring
             fixed = ring | (D & fixed_all[box])
             values = np.where(fixed, Wb - ref, 0.0)
@@ -138,6 +141,46 @@ def relative_faces(prob: Problem, V: np.ndarray, Fx: np.ndarray, Fy: np.ndarray,
             deepest = max(deepest, level + 1)
             stack.append((gy0, gx0, delta, sub_dom, sub.wall_value, fixed, new_scale, level + 1))
     return Fx, Fy, deepest
+
+
+def _escape_flow(Fx, Fy, D, ring, gy0, gx0) -> None:
+    """Faces of an exactly flat region ``D`` (a box at ``(gy0, gx0)`` of the global face arrays,
+    ``ring`` its resolved neighbours): a one-cell-wide dead end, or any region whose boundary data
+    are exactly constant, has V exactly constant and zero flux, so nothing leads out of it.  Its
+    faces get a flow toward the ring instead, down the 4-connected distance to it, with
+    ``ESCAPE_FRACTION`` of the largest flux on the ring's faces (walls stay 0): the guidance
+    leaves the region the shortest way and then follows the field, and the flow past the
+    region's mouth changes by at most that fraction."""
+    from scipy import ndimage
+
+    by, bx = D.shape
+    fx = Fx[gy0 : gy0 + by, gx0 : gx0 + bx + 1]
+    fy = Fy[gy0 : gy0 + by + 1, gx0 : gx0 + bx]
+    mags = np.concatenate([np.abs(fx[:, 1:][ring]), np.abs(fx[:, :-1][ring]), np.abs(fy[1:, :][ring]),
+                           np.abs(fy[:-1, :][ring])])
+    m = ESCAPE_FRACTION * float(mags.max()) if mags.size else 0.0
+    if m == 0.0:
+        return
+    region = D | ring
+    dist = np.full(D.shape, np.inf)
+    dist[ring] = 0.0
+    frontier = ring.copy()
+    d = 0
+    while frontier.any():  # breadth-first distance to the ring inside the region
+        d += 1
+        grow = ndimage.binary_dilation(frontier, structure=ndimage.generate_binary_structure(2, 1)) & D
+        grow &= ~np.isfinite(dist)
+        dist[grow] = d
+        frontier = grow
+    both = region[:, 1:] & region[:, :-1] & (D[:, 1:] | D[:, :-1])
+    with np.errstate(invalid="ignore"):  # inf - inf off the region; masked by ``both``
+        step_x = np.sign(dist[:, :-1] - dist[:, 1:])  # +1: the east cell is nearer the ring, flow east
+        step_y = np.sign(dist[:-1, :] - dist[1:, :])
+    inner = np.where(both, m * np.nan_to_num(step_x), 0.0)
+    fx[:, 1:-1] = np.where(both, inner, fx[:, 1:-1])
+    both = region[1:, :] & region[:-1, :] & (D[1:, :] | D[:-1, :])
+    inner = np.where(both, m * np.nan_to_num(step_y), 0.0)
+    fy[1:-1, :] = np.where(both, inner, fy[1:-1, :])
 
 
 def _faces(mask: np.ndarray, axis: int) -> np.ndarray:

@@ -314,6 +314,31 @@ def rk4_step(ctx: Context, t: float, x: np.ndarray, dt: float, first=None):
     return x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4), k1, u1
 
 
+REFINE_LEVELS = 3
+"""A kinematic step that would end in an obstacle is retried as 4, 16, 64 substeps (as the
+compiled kernel, :func:`hpfviz.sim.kernels._kinematic_refine`)."""
+
+
+def kinematic_refine(ctx: Context, t: float, x: np.ndarray, dt: float):
+    """The kinematic law over one step ``dt`` in 4^k substeps, k = 1 .. REFINE_LEVELS, the first
+    k whose substeps all stay clear: ``(x_new, clearance)``, or None.  The exact flow never enters
+    a wall: a step that does is the integrator cutting a corner."""
+    n = 1
+    for _ in range(REFINE_LEVELS):
+        n *= 4
+        h = dt / n
+        p = x
+        c = 0.0
+        for k in range(n):
+            p, _, _ = rk4_step(ctx, t + k * h, p, h)
+            c = float(ctx.clearance(p[:, 0:2])[0])
+            if not c >= 0:
+                break
+        else:
+            return p, c
+    return None
+
+
 # ----------------------------------------------------------------------------- stepper
 class Stepper:
     """A fixed-step RK4 run that can be advanced a few steps at a time (the live lab).
@@ -371,6 +396,10 @@ class Stepper:
                                          "max_abs_state": float(np.abs(np.nan_to_num(x1, nan=np.inf)).max())})
                 break
             c1 = float(ctx.clearance(x1[:, 0:2])[0])
+            if c1 < 0 and ctx.controller.model == "point-kinematic":
+                refined = kinematic_refine(ctx, t, x, dt)
+                if refined is not None:
+                    x1, c1 = refined
             collided = c1 < 0
             if collided:
                 s = self._c / (self._c - c1) if self._c > c1 else 1.0

@@ -195,6 +195,45 @@ def _clear_fast(x, y, bound, lb, inv_hl, rects, circles, pverts, poffs, width, h
     return min(cw, shape_clearance(x, y, rects, circles, pverts, poffs)), True
 
 
+REFINE_LEVELS = 3
+"""A kinematic step that would end in an obstacle is retried as 4, 16, 64 substeps."""
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _kinematic_refine(rt, ih, prm, mi, x, y, dt, gxl, gyl, has_goal, mc, lb, inv_hl, rects, circles, pverts, poffs,
+                      width, height):
+    """The kinematic law (eq. 2) over one step ``dt`` from (x, y) in 4^k RK4 substeps, k = 1 ..
+    REFINE_LEVELS, the first k whose substeps all stay clear: ``(ok, x, y, clearance, exact)``.
+
+    The exact flow of the face-flux guidance never enters a wall; a full step that does is the
+    integrator cutting a corner (the unit scaling keeps full speed right up to a wall, where the
+    guidance turns within a fraction of a cell).  A dynamic robot's collision is physics and is
+    never retried."""
+    n = 1
+    for _ in range(REFINE_LEVELS):
+        n *= 4
+        h = dt / n
+        px, py = x, y
+        ok = True
+        c, ex = 0.0, True
+        for _k in range(n):
+            a1, b1, _, _, _, _ = _deriv(rt, ih, 0, prm, mi, px, py, 0.0, 0.0, gxl, gyl, has_goal)
+            a2, b2, _, _, _, _ = _deriv(rt, ih, 0, prm, mi, px + 0.5 * h * a1, py + 0.5 * h * b1, 0.0, 0.0, gxl, gyl,
+                                        has_goal)
+            a3, b3, _, _, _, _ = _deriv(rt, ih, 0, prm, mi, px + 0.5 * h * a2, py + 0.5 * h * b2, 0.0, 0.0, gxl, gyl,
+                                        has_goal)
+            a4, b4, _, _, _, _ = _deriv(rt, ih, 0, prm, mi, px + h * a3, py + h * b3, 0.0, 0.0, gxl, gyl, has_goal)
+            px = px + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+            py = py + h / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
+            c, ex = _clear_fast(px, py, mc, lb, inv_hl, rects, circles, pverts, poffs, width, height)
+            if not c >= 0.0:
+                ok = False
+                break
+        if ok:
+            return True, px, py, c, ex
+    return False, x, y, 0.0, True
+
+
 def rk4_points(rt, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, eps, rest_speed,
                rects, circles, pverts, poffs, width, height, lb, hl, record_every, rec,
                status, t_end, last_out, min_clear, path_len):
@@ -271,6 +310,11 @@ def _robot(i, rt, h, codes, params, minv, X, dt, nsteps, goal, tgoal, has_goal, 
         t1 = t + dt
         cn, exact = _clear_fast(nx_, ny_, mc, lb, inv_hl, rects, circles, pverts, poffs, width, height)
         finite = math.isfinite(nx_) and math.isfinite(ny_) and math.isfinite(nvx) and math.isfinite(nvy)
+        if code == 0 and finite and cn < 0.0:
+            ok, rx, ry, rc, rex = _kinematic_refine(rt, ih, prm, mi, x, y, dt, gxl, gyl, has_goal, mc, lb, inv_hl,
+                                                    rects, circles, pverts, poffs, width, height)
+            if ok:
+                nx_, ny_, cn, exact = rx, ry, rc, rex
         if cn < 0.0 or not finite:
             if not cexact:
                 c = clearance_point(x, y, rects, circles, pverts, poffs, width, height)

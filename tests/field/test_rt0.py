@@ -50,11 +50,18 @@ def test_dirichlet_walls_push_away():
 
 @pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
 def test_ordinary_cells_are_divergence_free(bc):
+    """Up to the solver tolerance, except in exactly flat regions (one-cell-wide dead ends:
+    there the harmonic flux is exactly 0 and the escape flow of the flatness remedy leads out)."""
     f = solve(*layout(5), bc=bc, tol=1e-12)
     F = f.faces
     div = (F[..., 1] - F[..., 0]) + (F[..., 3] - F[..., 2])  # h x divergence [1/m]
     scale = np.abs(F[..., :4][f.free]).max()
-    assert np.abs(div[ordinary(f)]).max() <= 1e-8 * scale
+    raw = solve(*layout(5), bc=bc, tol=1e-12, flatness="none").faces
+    flat = np.abs(raw[..., :4]).max(axis=2) <= 1e-12 * scale
+    near = flat.copy()  # and the cells at their mouths, which the escape flow enters
+    near[1:] |= flat[:-1]; near[:-1] |= flat[1:]; near[:, 1:] |= flat[:, :-1]; near[:, :-1] |= flat[:, 1:]  # noqa: E702
+    assert np.abs(div[ordinary(f) & ~near]).max() <= 1e-8 * scale
+    assert np.abs(div[ordinary(f) & near & ~flat]).max() <= 2e-3 * scale
     assert div[f.goal_cells & f.free].sum() < 0  # the sink, where the flow ends
 
 
@@ -160,3 +167,18 @@ def test_exact_trace_records_cells_faces_and_times():
         assert tuple(tr.cells[k + 1] - tr.cells[k]) == d[int(tr.exit_faces[k])]
     assert tr.exit_faces[-1] == -1 and np.all(tr.times[:-1] >= 0)
     assert np.allclose(tr.points[0], f.start) and np.allclose(tr.points[-1], f.goal)
+
+
+def test_one_cell_dead_end_leads_out():
+    """A one-cell-wide dead end has exactly zero harmonic flux; its escape flow leads out the
+    shortest way, and the trace from its far end reaches the goal."""
+    n, h = 12, 0.5
+    b = np.zeros((n, n), dtype=bool)
+    b[2, 0:8] = b[4, 0:8] = True  # the corridor y = 3 between two walls, open at x = 8
+    b[3, 0] = True
+    f = solve(b, Grid(nx=n, ny=n, resolution=h), (5.25, 5.25), (5.75, 0.75))
+    raw = solve(b, Grid(nx=n, ny=n, resolution=h), (5.25, 5.25), (5.75, 0.75), flatness="none")
+    assert np.all(np.abs(raw.faces[3, 1:6, :4]) < 1e-14)  # exactly flat (round-off at most)
+    assert np.all(f.faces[3, 1:7, 1] > 0)  # east, toward the opening
+    tr = f.trace_exact((0.75, 1.75))
+    assert tr.reached and not f.blocked[tr.cells[:, 0], tr.cells[:, 1]].any()

@@ -14,13 +14,13 @@ from dataclasses import field as dc_field
 import numpy as np
 from numba import njit
 
+from ..errors import UserError
 from .grid import Grid
 from .guidance import ROUNDOFF, FieldStats, TraceBatch, trace_batch, unitize
 from .problem import Problem, build_problem
 from .sampling import build_faces, centre_values, face_flux, rest_point, sample_faces
-from .trace import PollockTrace, pollock_many, pollock_trace
-from ..errors import UserError
 from .solvers import SolveInfo, TerminalSolver, one_blas_thread, rel_residual, solve_linear
+from .trace import PollockTrace, pollock_many, pollock_trace
 
 
 @dataclass(eq=False)

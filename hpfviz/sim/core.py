@@ -43,6 +43,7 @@ from .. import limits
 from ..control.base import Controller, make_controller, scaled_guidance
 from ..errors import UserError
 from ..field.geometry import Circle, Rect, signed_clearance
+from ..field.sampling import sample_rt
 from ..robots import MODELS
 from .metrics import SETTLING_FRACTION, compute_metrics, max_deviation
 from .result import SimResult
@@ -145,21 +146,8 @@ class GridGuidance:
         p = np.atleast_2d(points)
         if len(p) != 1 or unit:
             return self.field.guidance(p, t=t, unit=unit)
-        fx, fy = float(p[0, 0]) * self.ih, float(p[0, 1]) * self.ih
-        fx = 0.0 if not fx > 0.0 else min(fx, float(self.nx))
-        fy = 0.0 if not fy > 0.0 else min(fy, float(self.ny))
-        i, j = min(int(fx), self.nx - 1), min(int(fy), self.ny - 1)
-        c = self.d[j, i]
-        return np.array([[_axis(c[0], c[1], c[4], fx - i), _axis(c[2], c[3], c[5], fy - j)]])
-
-
-def _axis(lo, hi, z, s):
-    """One component of the face-flux guidance in a cell (:func:`hpfviz.field.sampling.sample_rt`)."""
-    if z < 0.0:
-        return lo + (hi - lo) * s
-    if s < z:
-        return lo * (z - s) / z
-    return hi * (s - z) / (1.0 - z)
+        gx, gy = sample_rt(self.d, self.ih, float(p[0, 0]), float(p[0, 1]))
+        return np.array([[gx, gy]])
 
 
 class Context:
@@ -474,7 +462,7 @@ def kinematic_path(field, start) -> np.ndarray | None:
     if key not in cache:
         try:
             cache[key] = np.asarray(trace(key), dtype=float)
-        except Exception:  # noqa: BLE001 - any field's trace failing here only drops one metric
+        except Exception:
             cache[key] = None
     return cache[key]
 

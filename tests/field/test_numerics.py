@@ -5,33 +5,16 @@ import warnings
 import numpy as np
 import pytest
 
-from hpfviz.field import Grid, Problem, solve, solve_problem
-from hpfviz.field.problem import interior_faces
-
-
-def exact(x, y):
-    """A harmonic function on the unit square: Re exp(pi (x + i y)) / e^pi."""
-    return np.exp(np.pi * (x - 1.0)) * np.cos(np.pi * y)
-
-
-def manufactured(n, method):
-    """Dirichlet data from ``exact`` on the ring of boundary cells of an n x n unit square."""
-    h = 1.0 / n
-    grid = Grid(nx=n, ny=n, resolution=h)
-    xs, ys = grid.centers()
-    X, Y = np.meshgrid(xs, ys)
-    domain = np.ones((n, n), dtype=bool)
-    fixed = np.zeros((n, n), dtype=bool)
-    fixed[0, :] = fixed[-1, :] = fixed[:, 0] = fixed[:, -1] = True
-    fx, fy = interior_faces(domain)
-    prob = Problem(grid=grid, domain=domain, fixed=fixed, values=exact(X, Y), cx=fx * 1.0, cy=fy * 1.0)
-    V, info = solve_problem(prob, method=method, tol=1e-13)
-    return float(np.max(np.abs(V - exact(X, Y)))), info
+from hpfviz.field import Grid, solve
 
 
 @pytest.mark.parametrize("method", ["direct", "gmg"])
-def test_second_order_convergence_to_a_harmonic_function(method):
-    errs = [manufactured(n, method)[0] for n in (16, 32, 64)]
+def test_second_order_convergence_to_a_harmonic_function(method, harmonic_square):
+    solve_n, exact, _ = harmonic_square
+    errs = []
+    for n in (16, 32, 64):
+        _, V, _, X, Y = solve_n(n, method)
+        errs.append(float(np.max(np.abs(V - exact(X, Y)))))
     ratios = [errs[0] / errs[1], errs[1] / errs[2]]
     assert errs[-1] < 3e-5
     # second order: the ratio per halving approaches 4 (observed order log2(ratio) -> 2)

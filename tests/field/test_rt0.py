@@ -8,8 +8,7 @@ converge to the analytic gradient at second order, and the terminals launch and 
 import numpy as np
 import pytest
 
-from hpfviz.field import Grid, Problem, solve, solve_problem
-from hpfviz.field.problem import interior_faces
+from hpfviz.field import Grid, solve
 from hpfviz.field.sampling import face_flux, sample_faces, sample_rt
 
 
@@ -59,7 +58,7 @@ def test_ordinary_cells_are_divergence_free(bc):
     raw = solve(*layout(5), bc=bc, tol=1e-12, flatness="none").faces
     flat = np.abs(raw[..., :4]).max(axis=2) <= 1e-12 * scale
     near = flat.copy()  # and the cells at their mouths, which the escape flow enters
-    near[1:] |= flat[:-1]; near[:-1] |= flat[1:]; near[:, 1:] |= flat[:, :-1]; near[:, :-1] |= flat[:, 1:]  # noqa: E702
+    near[1:] |= flat[:-1]; near[:-1] |= flat[1:]; near[:, 1:] |= flat[:, :-1]; near[:, :-1] |= flat[:, 1:]
     assert np.abs(div[ordinary(f) & ~near]).max() <= 1e-8 * scale
     assert np.abs(div[ordinary(f) & near & ~flat]).max() <= 2e-3 * scale
     assert div[f.goal_cells & f.free].sum() < 0  # the sink, where the flow ends
@@ -75,36 +74,20 @@ def test_shared_faces_agree_between_neighbours():
     assert np.array_equal(f.faces[:-1, :, 3][both], f.faces[1:, :, 2][both])
 
 
-def exact(x, y):
-    return np.exp(np.pi * (x - 1.0)) * np.cos(np.pi * y)
-
-
-def exact_descent(x, y):
-    e = np.exp(np.pi * (x - 1.0))
-    return -np.pi * e * np.cos(np.pi * y), np.pi * e * np.sin(np.pi * y)
-
-
-def face_error(n):
-    """Max error of the x-face values against -dV/dx at the face midpoints (interior faces)."""
+def face_error(n, harmonic_square):
+    """Max error of the face values against -dV/dn at the face midpoints (interior faces)."""
+    solve_n, _, exact_descent = harmonic_square
+    prob, V, _, X, Y = solve_n(n)
     h = 1.0 / n
-    grid = Grid(nx=n, ny=n, resolution=h)
-    xs, ys = grid.centers()
-    X, Y = np.meshgrid(xs, ys)
-    domain = np.ones((n, n), dtype=bool)
-    fixed = np.zeros((n, n), dtype=bool)
-    fixed[0, :] = fixed[-1, :] = fixed[:, 0] = fixed[:, -1] = True
-    fx, fy = interior_faces(domain)
-    prob = Problem(grid=grid, domain=domain, fixed=fixed, values=exact(X, Y), cx=fx * 1.0, cy=fy * 1.0)
-    V, _ = solve_problem(prob, method="direct", tol=1e-13)
-    Fx, Fy = face_flux(V, domain, prob.cx, prob.cy, h)
-    xf = np.arange(1, n) * h
-    ex, _ = exact_descent(xf[None, :], ys[:, None])
+    xs, ys = X[0], Y[:, 0]
+    Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h)
+    ex, _ = exact_descent((np.arange(1, n) * h)[None, :], ys[:, None])
     _, ey = exact_descent(xs[None, :], (np.arange(1, n) * h)[:, None])
     return max(np.abs(Fx[:, 1:-1] - ex).max(), np.abs(Fy[1:-1, :] - ey).max())
 
 
-def test_face_values_converge_at_second_order():
-    errs = [face_error(n) for n in (16, 32, 64)]
+def test_face_values_converge_at_second_order(harmonic_square):
+    errs = [face_error(n, harmonic_square) for n in (16, 32, 64)]
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(orders > 1.8), (errs, orders)
 

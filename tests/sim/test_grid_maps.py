@@ -149,7 +149,7 @@ def test_cell_centred_guidance_fails_the_same_check():
             return unitize(g)
 
         for _ in range(int(2.0 * entries[i].optimal_length / 0.05)):
-            k1 = u(x); k2 = u(x + 0.025 * k1); k3 = u(x + 0.025 * k2); k4 = u(x + 0.05 * k3)  # noqa: E702
+            k1 = u(x); k2 = u(x + 0.025 * k1); k3 = u(x + 0.025 * k2); k4 = u(x + 0.05 * k3)
             x = x + 0.05 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             c = f.grid.cell_of(x)[0]
             if f.blocked[c[0], c[1]]:

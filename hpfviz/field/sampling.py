@@ -15,7 +15,8 @@ Per cell the field is stored as six numbers, ``faces (ny, nx, 6)``:
 ``[u_west, u_east, v_south, v_north, zx, zy]``.  ``zx``/``zy`` are -1 except in the cell that
 holds the goal point, where they are the goal's fractional position in the cell (kept a quarter
 cell from its faces): there each component is piecewise linear, from the face value to 0 at the
-goal (the equilibrium is the goal *point*, :func:`rest_point`).  Three kinds of cells carry values of their own instead of the shared ones:
+goal (the equilibrium is the goal *point*, :func:`rest_point`).  Three kinds of cells carry
+values of their own instead of the shared ones:
 
 * **start (source) cells**: every face flux points out of a source, so the RT0 field of a start
   cell has a stagnation point inside it.  The start cells carry one launch vector per start

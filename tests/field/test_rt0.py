@@ -58,7 +58,10 @@ def test_ordinary_cells_are_divergence_free(bc):
     raw = solve(*layout(5), bc=bc, tol=1e-12, flatness="none").faces
     flat = np.abs(raw[..., :4]).max(axis=2) <= 1e-12 * scale
     near = flat.copy()  # and the cells at their mouths, which the escape flow enters
-    near[1:] |= flat[:-1]; near[:-1] |= flat[1:]; near[:, 1:] |= flat[:, :-1]; near[:, :-1] |= flat[:, 1:]
+    near[1:] |= flat[:-1]
+    near[:-1] |= flat[1:]
+    near[:, 1:] |= flat[:, :-1]
+    near[:, :-1] |= flat[:, 1:]
     assert np.abs(div[ordinary(f) & ~near]).max() <= 1e-8 * scale
     assert np.abs(div[ordinary(f) & near & ~flat]).max() <= 2e-3 * scale
     assert div[f.goal_cells & f.free].sum() < 0  # the sink, where the flow ends

@@ -30,7 +30,8 @@ def write_map(blocked: np.ndarray, folder: str) -> str:
     """``blocked`` (rows top to bottom, as in the file) as a MovingAI .map; returns its path."""
     h, w = blocked.shape
     path = Path(folder) / "grid.map"
-    rows = ["type octile", f"height {h}", f"width {w}", "map"] + ["".join("@" if b else "." for b in r) for r in blocked]
+    rows = ["type octile", f"height {h}", f"width {w}", "map"]
+    rows += ["".join("@" if b else "." for b in r) for r in blocked]
     path.write_text("\n".join(rows) + "\n")
     return str(path)
 
@@ -149,7 +150,10 @@ def test_cell_centred_guidance_fails_the_same_check():
             return unitize(g)
 
         for _ in range(int(2.0 * entries[i].optimal_length / 0.05)):
-            k1 = u(x); k2 = u(x + 0.025 * k1); k3 = u(x + 0.025 * k2); k4 = u(x + 0.05 * k3)
+            k1 = u(x)
+            k2 = u(x + 0.025 * k1)
+            k3 = u(x + 0.025 * k2)
+            k4 = u(x + 0.05 * k3)
             x = x + 0.05 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             c = f.grid.cell_of(x)[0]
             if f.blocked[c[0], c[1]]:

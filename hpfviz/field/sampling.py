@@ -20,9 +20,11 @@ values of their own instead of the shared ones:
 
 * **start (source) cells**: every face flux points out of a source, so the RT0 field of a start
   cell has a stagnation point inside it.  The start cells carry one launch vector per start
-  component, the mean of the component's cell-centre values (the outflow direction), or the
-  steepest outgoing face if that mean vanishes; a component pointing into a wall face of its
-  cell is 0 on that face, so the launch never leaves through a wall;
+  component: the mean of the component's cell-centre values (the outflow direction) when it
+  leaves through the face with the largest outflow, else that face's flux (a mean pointing
+  elsewhere lies between two routes, and its streamline can take the long way round); a
+  component pointing into a wall face of its cell is 0 on that face, so the launch never leaves
+  through a wall;
 * **goal cells**: faces open to the rest of the domain keep their (inflowing) flux, raised to
   the mean inflow where it is smaller (a dead-end pocket beside the goal brings none); the
   other faces (walls, faces between goal cells) carry the mean inflow, pointing toward the goal
@@ -195,9 +197,12 @@ def build_faces(Fx, Fy, domain, source_cells, goal_cells, goal, h) -> np.ndarray
         for k in range(1, n + 1):
             m = labels == k
             d = np.array([cu[m].mean(), cv[m].mean()])
-            if not np.hypot(*d) > 0:  # a symmetric outflow: the steepest outgoing face
-                cand = np.concatenate([rt[m][:, :4].min(axis=0)[[0, 2]], rt[m][:, :4].max(axis=0)[[1, 3]]])
-                best = int(np.argmax(np.abs(cand)))
+            # the steepest outgoing face: the largest outflow west / south / east / north
+            cand = np.concatenate([rt[m][:, :4].min(axis=0)[[0, 2]], rt[m][:, :4].max(axis=0)[[1, 3]]])
+            best = int(np.argmax(np.abs(cand)))
+            axis = 0 if abs(d[0]) >= abs(d[1]) else 1
+            d_face = (2 if d[0] > 0 else 0) if axis == 0 else (3 if d[1] > 0 else 1)
+            if d_face != best or not np.hypot(*d) > 0:
                 d = np.zeros(2)
                 d[best % 2] = cand[best]
             for c_lo, c_hi, comp, lo_wall, hi_wall in ((0, 1, 0, w_wall, e_wall), (2, 3, 1, s_wall, n_wall)):

@@ -160,3 +160,16 @@ def test_cell_centred_guidance_fails_the_same_check():
                 entered += 1
                 break
     assert entered >= 5, entered
+
+
+def test_launch_takes_the_strongest_outflow():
+    """The start's launch follows its steepest outgoing face unless the mean outflow leaves the
+    same way: a mean between two routes can send the streamline the long way round (with the
+    mean alone the 90th percentile of path / optimal on this map was 2.28)."""
+    mp, scen = DATA / "random-40-40-22.map", DATA / "random-40-40-22.scen"
+    entries = load_scen(scen)
+    ratios = []
+    for i, e in enumerate(entries):
+        f = hpfviz.solve_field(load_target(str(mp), scen=str(scen), index=i))
+        ratios.append(f.trace_exact().length / e.optimal_length)
+    assert np.median(ratios) < 1.1 and np.percentile(ratios, 90) < 1.8, np.percentile(ratios, [50, 90])

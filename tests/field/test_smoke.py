@@ -23,6 +23,7 @@ def test_paper_room_solves_and_traces_to_goal():
 def test_warm_up_touches_every_level_kind():
     """The lab's start-up warm-up solve must load every compiled kernel a real solve uses."""
     from hpfviz.field import gmg as G
+    from hpfviz.field import engine
     from hpfviz.field.engine import _warm_up_layout, warm_up
     from hpfviz.field.problem import build_problem
 
@@ -30,4 +31,5 @@ def test_warm_up_touches_every_level_kind():
     prob, _, _ = build_problem(blocked, grid, start, goal)
     gm = G.GMG(G.Level(*prob.stencil()[:4]))
     assert gm.fine is not None and gm.packed_levels and gm.lu is not None
-    assert warm_up() >= 0.0  # it runs (its time is not a test matter)
+    warm_up()
+    assert engine._WARM["done"]  # the warm-up solve ran (once per process; its time is no test matter)

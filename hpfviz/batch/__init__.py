@@ -353,7 +353,11 @@ def _start_method() -> str:
     return "spawn" if main_file and os.path.isfile(main_file) else "fork"
 
 
-def _run_dask(tasks, scheduler, client, bar) -> list[dict]:
+def _run_dask(tasks, scheduler, client, bar, fn=None, size=None) -> list[dict]:
+    """Run ``fn`` (default :func:`run_task`) on every task on a Dask cluster; ``size(task)``
+    is the progress each finished task adds (default its number of starts)."""
+    fn = run_task if fn is None else fn
+    size = (lambda t: len(t["starts"])) if size is None else size
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -365,12 +369,12 @@ def _run_dask(tasks, scheduler, client, bar) -> list[dict]:
         except (OSError, TimeoutError, ValueError) as exc:
             raise UserError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
     try:
-        futs = client.map(run_task, tasks, pure=False)
+        futs = client.map(fn, tasks, pure=False)
         index = {f.key: t for f, t in zip(futs, tasks)}
         rows = []
         for fut in as_completed(futs):
             rows += fut.result()
-            bar.update(len(index[fut.key]["starts"]))
+            bar.update(size(index[fut.key]))
         return rows
     finally:
         if own:

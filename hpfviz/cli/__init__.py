@@ -13,7 +13,7 @@ import sys
 
 from ..errors import UserError, format_validation_error
 
-COMMANDS = ["presets", "schema", "solve", "simulate", "compare", "figures", "batch", "serve", "export"]
+COMMANDS = ["presets", "schema", "solve", "simulate", "compare", "figures", "batch", "arena", "serve", "export"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -7,7 +7,9 @@ whether a state is valid and whether a straight motion is valid (a custom motion
 running the exact sphere-traced segment check, not OMPL's sampled one), so a returned path is
 valid by the same check as every other planner's.  Each solve is seeded
 (``ompl.util.RNG.setSeed`` before the planner is built; OMPL seeds refuse 0, so the seed is
-shifted by one) and bounded by ``time_budget`` seconds of wall time.  RRT-Connect and PRM
+shifted by one) and bounded by ``time_budget`` seconds of wall time.  RRT-Connect is then
+reproducible; RRT* depends on how many iterations fit in the budget, and OMPL's PRM grows its
+roadmap in a second thread while a first one looks for a solution, so neither repeats exactly.  RRT-Connect and PRM
 stop at their first solution; RRT* refines until the budget is spent.  The path is the
 planner's own, not simplified.
 """

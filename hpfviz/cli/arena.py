@@ -1,0 +1,133 @@
+"""``hpfviz arena SCENARIO_OR_MAP [--scen FILE] [--starts N] [--planners a,b] [--controllers a,b]
+[--time-budget S] [--workers K] [--scheduler ADDRESS] [--json] [--no-progress] [--out DIR]
+[--cell-size M]``.
+
+The planner arena: every query through classic planners (dijkstra, astar, theta*, rrt-connect,
+rrt*, prm), the field's streamline (hpf-trace) and the closed-loop run of each hpfviz
+controller, measured alike: path length against the optimum, clearance, turning, curvature,
+planning and simulation time, success.  With ``--scen`` every line of the MovingAI ``.scen``
+is a query (its optimal length the reference); otherwise N random start/goal pairs (the
+reference is the dijkstra length).  ``--study safety`` instead sweeps the controllers over
+inflate margins and gains from random starts (see ``hpfviz.planners.safety``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import UserError
+from .export import params_arg
+
+
+def register(sub) -> None:
+    from ..planners import DEFAULT_TIME_BUDGET_S, PLANNERS
+    from ..planners.arena import DEFAULT_CONTROLLERS, DEFAULT_PLANNERS
+
+    p = sub.add_parser("arena", help="planner arena: HPF controllers against A*, Theta*, RRT-Connect, RRT*, PRM",
+                       description=__doc__)
+    p.add_argument("scenario", metavar="SCENARIO_OR_MAP", help="preset name, scenario JSON file, or a map file")
+    p.add_argument("--scen", metavar="FILE", help="MovingAI .scen: run every query in it")
+    p.add_argument("--starts", type=int, default=20, metavar="N", help="random start/goal pairs without --scen (default 20)")
+    p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
+                   help=f"comma-separated, of {', '.join(PLANNERS)} (default {','.join(DEFAULT_PLANNERS)}; '' for none)")
+    p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
+                   help=f"comma-separated hpfviz controllers (default {','.join(DEFAULT_CONTROLLERS)}; '' for none)")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE",
+                   help="controller parameter for every controller that has it (repeatable)")
+    p.add_argument("--time-budget", type=float, default=DEFAULT_TIME_BUDGET_S, metavar="S",
+                   help=f"wall-time budget per OMPL solve [s] (default {DEFAULT_TIME_BUDGET_S:g}); RRT-Connect and PRM "
+                        "stop at their first solution, RRT* uses all of it")
+    p.add_argument("--workers", type=int, default=None, metavar="K", help="processes (default every core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://host:8786)")
+    p.add_argument("--json", action="store_true", help="print {map, results, summary} as JSON")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--out", metavar="DIR", help="write ratio/clearance box plots, a success map and an OMPL benchmark log")
+    p.add_argument("--cell-size", type=float, default=None, metavar="M",
+                   help="cell size [m] of a MovingAI or image map (MovingAI default 1; lengths then in metres)")
+    p.add_argument("--resolution", type=float, default=None, metavar="M",
+                   help="field grid cell size [m] (default: a third of a map's cell, else the scenario's)")
+    p.add_argument("--inflate", type=float, default=None, metavar="M",
+                   help="robot radius [m]: planners keep this clearance, the field grows obstacles by it")
+    p.add_argument("--duration", type=float, default=None, help="controller horizon per run [s] (default 200)")
+    p.add_argument("--dt", type=float, default=None, help="integration step [s]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random pairs and of the OMPL planners (default 0)")
+    p.add_argument("--limit", type=int, default=None, metavar="N", help="use only the first N lines of --scen")
+    p.add_argument("--study", choices=["safety"], help="run a study instead: 'safety' = success maps vs inflate and gain")
+    p.set_defaults(func=run)
+
+
+def load_arena_target(target: str, cell_size: float | None = None, resolution: float | None = None,
+                      inflate: float | None = None):
+    """``(scenario, map name)`` for SCENARIO_OR_MAP.  A map file gets a scenario over the whole
+    map (start and goal are set per query); its field grid defaults to a third of a map cell,
+    an odd subdivision that keeps cell centres at grid-cell centres."""
+    from ..scenario import load_scenario
+    from ..scenario.maps import _validated, is_map_path, load_map, scenario_from_map
+
+    if resolution is not None and not resolution > 0:
+        raise UserError(f"--resolution must be > 0 m, got {resolution}")
+    if inflate is not None and not inflate >= 0:
+        raise UserError(f"--inflate must be >= 0 m, got {inflate}")
+    if cell_size is not None and not cell_size > 0:
+        raise UserError(f"--cell-size must be > 0 m, got {cell_size}")
+    if is_map_path(target):
+        opts = {} if cell_size is None else {"cell_size": cell_size}
+        occ = load_map(target, **opts)
+        free = (~occ.blocked).nonzero()
+        if not len(free[0]):
+            raise UserError(f"{target}: the map has no free cell")
+        p = ((free[1][0] + 0.5) * occ.resolution, (free[0][0] + 0.5) * occ.resolution)
+        sc = scenario_from_map(target, p, p, resolution=resolution or occ.resolution / 3, **opts)
+        name = Path(target).name
+    else:
+        if cell_size is not None:
+            raise UserError("--cell-size applies to a map file; a scenario's map sets its own cell_size")
+        sc = load_scenario(target)
+        name = Path(sc.map.path).name if sc.map is not None else sc.name
+        if resolution is not None:
+            sc = _validated({**sc.model_dump(), "world": {**sc.world.model_dump(), "resolution": resolution}}, target)
+    if inflate is not None:
+        sc = _validated({**sc.model_dump(), "field": {**sc.field.model_dump(), "inflate": inflate}}, target)
+    return sc, name
+
+
+def run(args) -> int:
+    from ..batch import default_workers
+    from ..planners.arena import arena_plan, run_arena, write_outputs
+
+    scenario, name = load_arena_target(args.scenario, args.cell_size, args.resolution, args.inflate)
+    planners = [s for s in args.planners.split(",") if s.strip()]
+    controllers = [s for s in args.controllers.split(",") if s.strip()]
+    params = params_arg(args.param)
+    if args.study == "safety":
+        from ..planners.safety import safety_figure, safety_study
+
+        study = safety_study(scenario, controllers, starts=args.starts, seed=args.seed, duration=args.duration,
+                             params=params, workers=args.workers, progress=not args.no_progress)
+        if args.json:
+            print(json.dumps(study.to_json(), indent=2))
+        else:
+            print(study.table())
+        if args.out:
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            f = safety_figure(study, Path(args.out) / "safety.png")
+            print(f"wrote {f}") if not args.json else None
+        return 0
+    p = arena_plan(scenario, name, scen=args.scen, starts=args.starts, planners=planners, controllers=controllers,
+                   params=params, time_budget=args.time_budget, duration=args.duration, dt=args.dt, seed=args.seed,
+                   limit=args.limit, workers=args.workers or default_workers())
+    study = run_arena(p, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+    files = write_outputs(study, args.out) if args.out else []
+    if args.json:
+        print(json.dumps(study.to_json(), indent=2))
+        return 0
+    for note in p.notes:
+        print(f"note: {note}")
+    print(f"{name}: {len(p.queries)} {p.mode} queries x {len(study.summary)} methods, OMPL budget "
+          f"{p.time_budget:g} s, horizon {p.duration:g} s, {study.backend} ({study.workers} workers), "
+          f"{study.wall_s:.1f} s")
+    print(study.table())
+    for f in files:
+        print(f"wrote {f}")
+    return 0

@@ -28,7 +28,8 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument("scenario", metavar="SCENARIO_OR_MAP", help="preset name, scenario JSON file, or a map file")
     p.add_argument("--scen", metavar="FILE", help="MovingAI .scen: run every query in it")
-    p.add_argument("--starts", type=int, default=20, metavar="N", help="random start/goal pairs without --scen (default 20)")
+    p.add_argument("--starts", type=int, default=None, metavar="N",
+                   help="random start/goal pairs without --scen (default 20; --study safety: random starts, default 100)")
     p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
                    help=f"comma-separated, of {', '.join(PLANNERS)} (default {','.join(DEFAULT_PLANNERS)}; '' for none)")
     p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
@@ -103,7 +104,7 @@ def run(args) -> int:
     if args.study == "safety":
         from ..planners.safety import safety_figure, safety_study
 
-        study = safety_study(scenario, controllers, starts=args.starts, seed=args.seed, duration=args.duration,
+        study = safety_study(scenario, controllers, starts=args.starts or 100, seed=args.seed, duration=args.duration,
                              params=params, workers=args.workers, progress=not args.no_progress)
         if args.json:
             print(json.dumps(study.to_json(), indent=2))
@@ -114,7 +115,7 @@ def run(args) -> int:
             f = safety_figure(study, Path(args.out) / "safety.png")
             print(f"wrote {f}") if not args.json else None
         return 0
-    p = arena_plan(scenario, name, scen=args.scen, starts=args.starts, planners=planners, controllers=controllers,
+    p = arena_plan(scenario, name, scen=args.scen, starts=20 if args.starts is None else args.starts, planners=planners, controllers=controllers,
                    params=params, time_budget=args.time_budget, duration=args.duration, dt=args.dt, seed=args.seed,
                    limit=args.limit, workers=args.workers or default_workers())
     study = run_arena(p, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)

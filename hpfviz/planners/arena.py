@@ -291,6 +291,14 @@ def run_task(task: dict) -> list[dict]:
                      field=fld, graph=graph, field_time_s=field_t)
             rows.append(_row(q, opt, p, r.success, r.status, r if r.path is not None else None, r.plan_time_s))
         view = _Geometry(sc, base["shapes"])
+        prep_t = field_t
+        if fld is not None and task["controllers"]:
+            # one step first: the simulator's per-field precomputation (the clearance bound of the
+            # collision kernel) is planning-side work, counted with the field solve, not as sim time
+            t0 = time.perf_counter()
+            simulate_batch(view, np.array([q.start]), [(task["controllers"][0], task["params"].get(
+                task["controllers"][0], {}))], field=fld, duration=task["dt"] or 0.01, dt=task["dt"])
+            prep_t = field_t + time.perf_counter() - t0
         for c in task["controllers"]:
             if fld is None:
                 rows.append(_row(q, opt, c, False, "unreachable", plan_t=field_t))
@@ -304,7 +312,7 @@ def run_task(task: dict) -> list[dict]:
             m = type(m)(float(res.path_length_m[0, 0]), float(res.min_clearance_m[0, 0]), m.mean_clearance_m,
                         m.turning_deg, m.max_curvature)
             status = str(res.status[0, 0])
-            rows.append(_row(q, opt, c, status == "reached", status, m, field_t, res.wall_s))
+            rows.append(_row(q, opt, c, status == "reached", status, m, prep_t, res.wall_s))
     return rows
 
 

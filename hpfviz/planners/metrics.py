@@ -3,8 +3,9 @@ simulated trajectory are measured alike.
 
 * ``path_length`` [m]: the polyline's length.
 * ``min_clearance_m`` / ``mean_clearance_m``: the exact clearance (distance to the nearest
-  obstacle or wall, :meth:`Workspace.clearance`) over the path resampled every ``ds`` metres
-  (mean weighted by arc length).
+  obstacle or wall, :meth:`Workspace.clearance`) at the path's vertices and every ``ds / 8``
+  metres along it (mean weighted by arc length).  Whether a path collides is decided by the
+  exact segment check (:meth:`Workspace.path_valid`), not by these samples.
 * ``turning_deg``: total absolute heading change, the sum of |angle| between consecutive
   chords of the resampled path [deg] (a straight path has 0; a grid path's 45 degree corners count).
 * ``max_curvature`` [1/m]: the largest chord-to-chord angle divided by ``ds``.  A polyline's
@@ -51,19 +52,22 @@ def path_metrics(ws, path: np.ndarray, ds: float | None = None) -> PathMetrics:
     """The metrics of a polyline (M, 2) [m] in workspace ``ws``; ``ds`` default ``ws.cell / 4``."""
     ds = ws.cell / 4 if ds is None else float(ds)
     q = resample(path, ds)
-    c = ws.clearance(q)
-    step = np.hypot(*np.diff(q, axis=0).T)
-    if len(q) > 1:
-        w = np.zeros(len(q))
-        w[:-1] += step / 2
-        w[1:] += step / 2
+    fine = resample(path, ds / 8)  # clearance sampled 8x finer: a corner clipped between samples shows
+    c = ws.clearance(fine)
+    if len(fine) > 1:
+        w = np.zeros(len(fine))
+        gap = np.hypot(*np.diff(fine, axis=0).T)
+        w[:-1] += gap / 2
+        w[1:] += gap / 2
         mean_c = float((c * w).sum() / w.sum())
     else:
         mean_c = float(c[0])
+    min_c = float(min(c.min(), ws.clearance(path).min()))
+    step = np.hypot(*np.diff(q, axis=0).T)
     if len(q) > 2:
         h = np.arctan2(*np.diff(q, axis=0).T[::-1])
         turn = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
         turning, kmax = float(np.degrees(turn.sum())), float(turn.max() / step.mean())
     else:
         turning, kmax = 0.0, 0.0
-    return PathMetrics(polyline_length(path), float(c.min()), mean_c, turning, kmax)
+    return PathMetrics(polyline_length(path), min_c, mean_c, turning, kmax)

@@ -109,6 +109,8 @@ def plan(ws: Workspace, start, goal, method: str, *, time_budget: float = DEFAUL
     path = hpf_trace_path(field, start)
     t = time.perf_counter() - t0 + field_time_s
     reached = np.hypot(*(path[-1] - goal)) <= field.goal_radius()
+    if reached and np.hypot(*(path[-1] - goal)) > 0 and ws.segment_valid(path[-1], goal):
+        path = np.vstack([path, goal])  # the trace stops within a cell of the goal: close it, as the planners do
     valid = ws.path_valid(path)
     status = "collided" if not valid else ("reached" if reached else "stuck")
     return _result(ws, method, path, status, t, extra_ok=reached and valid)

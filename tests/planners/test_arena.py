@@ -172,3 +172,19 @@ def test_ompl_failure_is_the_query_status(capsys, tmp_path):
     assert by[0, "astar"]["status"] == "no path" and not by[0, "astar"]["success"]
     assert by[0, "rrt-connect"]["status"] in ("timeout", "approximate") and not by[0, "rrt-connect"]["success"]
     assert by[1, "astar"]["success"] and by[1, "rrt-connect"]["success"]
+
+
+def test_hpf_trace_is_the_fields_streamline(monkeypatch):
+    import hpfviz.planners as P
+    from hpfviz.field import solve_field
+    from hpfviz.scenario import load_scenario
+
+    sc = load_scenario("paper-room")
+    ws, fld = workspace_for(sc), solve_field(sc)
+    r = P.plan(ws, sc.start, sc.goal, "hpf-trace", field=fld, field_time_s=0.5)
+    assert r.success and r.status == "reached" and np.allclose(r.path[-1], sc.goal) and ws.path_valid(r.path)
+    assert r.plan_time_s >= 0.5 and r.path_length >= np.hypot(*np.subtract(sc.goal, sc.start))
+    # the one tracing hook: a streamline through a wall is reported as a collision
+    monkeypatch.setattr(P, "hpf_trace_path", lambda field, start: np.array([start, sc.goal]))
+    r = P.plan(ws, sc.start, sc.goal, "hpf-trace", field=fld)
+    assert not r.success and r.status == "collided"

@@ -13,8 +13,7 @@ Run: python examples/13_planner_arena.py [--quick] [--out DIR]
 from pathlib import Path
 
 from _common import example_args  # --quick / --out, shared by the examples
-from hpfviz.cli.arena import load_arena_target
-from hpfviz.planners.arena import arena_plan, run_arena, write_outputs
+from hpfviz.planners.arena import arena_plan, arena_scenario, run_arena, write_outputs
 from hpfviz.planners.safety import safety_figure, safety_study
 from hpfviz.scenario import load_scenario
 
@@ -25,7 +24,7 @@ def main():
     quick, out = example_args(__doc__)
 
     # 1. the arena: a map, its .scen, planners and controllers
-    scenario, name = load_arena_target(str(DATA / "arena-40x30.map"))  # field grid: a third of a map cell
+    scenario, name = arena_scenario(str(DATA / "arena-40x30.map"))  # field grid: a third of a map cell
     p = arena_plan(scenario, name, scen=str(DATA / "arena-40x30.scen"), limit=5 if quick else None,
                    planners=["astar", "theta*", "rrt-connect", "hpf-trace"], controllers=["kinematic", "nadf"],
                    time_budget=1.0, duration=60.0 if quick else 200.0)

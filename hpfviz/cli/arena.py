@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..errors import UserError
 from .export import params_arg
 
 
@@ -58,46 +57,13 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def load_arena_target(target: str, cell_size: float | None = None, resolution: float | None = None,
-                      inflate: float | None = None):
-    """``(scenario, map name)`` for SCENARIO_OR_MAP.  A map file gets a scenario over the whole
-    map (start and goal are set per query); its field grid defaults to a third of a map cell,
-    an odd subdivision that keeps cell centres at grid-cell centres."""
-    from ..scenario import load_scenario
-    from ..scenario.maps import _validated, is_map_path, load_map, scenario_from_map
-
-    if resolution is not None and not resolution > 0:
-        raise UserError(f"--resolution must be > 0 m, got {resolution}")
-    if inflate is not None and not inflate >= 0:
-        raise UserError(f"--inflate must be >= 0 m, got {inflate}")
-    if cell_size is not None and not cell_size > 0:
-        raise UserError(f"--cell-size must be > 0 m, got {cell_size}")
-    if is_map_path(target):
-        opts = {} if cell_size is None else {"cell_size": cell_size}
-        occ = load_map(target, **opts)
-        free = (~occ.blocked).nonzero()
-        if not len(free[0]):
-            raise UserError(f"{target}: the map has no free cell")
-        p = ((free[1][0] + 0.5) * occ.resolution, (free[0][0] + 0.5) * occ.resolution)
-        sc = scenario_from_map(target, p, p, resolution=resolution or occ.resolution / 3, **opts)
-        name = Path(target).name
-    else:
-        if cell_size is not None:
-            raise UserError("--cell-size applies to a map file; a scenario's map sets its own cell_size")
-        sc = load_scenario(target)
-        name = Path(sc.map.path).name if sc.map is not None else sc.name
-        if resolution is not None:
-            sc = _validated({**sc.model_dump(), "world": {**sc.world.model_dump(), "resolution": resolution}}, target)
-    if inflate is not None:
-        sc = _validated({**sc.model_dump(), "field": {**sc.field.model_dump(), "inflate": inflate}}, target)
-    return sc, name
-
-
 def run(args) -> int:
     from ..batch import default_workers
     from ..planners.arena import arena_plan, run_arena, write_outputs
 
-    scenario, name = load_arena_target(args.scenario, args.cell_size, args.resolution, args.inflate)
+    from ..planners.arena import arena_scenario
+
+    scenario, name = arena_scenario(args.scenario, args.cell_size, args.resolution, args.inflate)
     planners = [s for s in args.planners.split(",") if s.strip()]
     controllers = [s for s in args.controllers.split(",") if s.strip()]
     params = params_arg(args.param)

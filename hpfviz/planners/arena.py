@@ -140,6 +140,42 @@ class ArenaStudy:
 
 
 # ------------------------------------------------------------------ queries
+def arena_scenario(target: str, cell_size: float | None = None, resolution: float | None = None,
+                   inflate: float | None = None):
+    """``(scenario, map name)`` for the arena's SCENARIO_OR_MAP (a preset, a scenario file or a
+    map file).  A map file gets a scenario over the whole map (start and goal are set per
+    query); its field grid defaults to a third of a map cell,
+    an odd subdivision that keeps cell centres at grid-cell centres."""
+    from ..scenario import load_scenario
+    from ..scenario.maps import _validated, is_map_path, load_map, scenario_from_map
+
+    if resolution is not None and not resolution > 0:
+        raise UserError(f"--resolution must be > 0 m, got {resolution}")
+    if inflate is not None and not inflate >= 0:
+        raise UserError(f"--inflate must be >= 0 m, got {inflate}")
+    if cell_size is not None and not cell_size > 0:
+        raise UserError(f"--cell-size must be > 0 m, got {cell_size}")
+    if is_map_path(target):
+        opts = {} if cell_size is None else {"cell_size": cell_size}
+        occ = load_map(target, **opts)
+        free = (~occ.blocked).nonzero()
+        if not len(free[0]):
+            raise UserError(f"{target}: the map has no free cell")
+        p = ((free[1][0] + 0.5) * occ.resolution, (free[0][0] + 0.5) * occ.resolution)
+        sc = scenario_from_map(target, p, p, resolution=resolution or occ.resolution / 3, **opts)
+        name = Path(target).name
+    else:
+        if cell_size is not None:
+            raise UserError("--cell-size applies to a map file; a scenario's map sets its own cell_size")
+        sc = load_scenario(target)
+        name = Path(sc.map.path).name if sc.map is not None else sc.name
+        if resolution is not None:
+            sc = _validated({**sc.model_dump(), "world": {**sc.world.model_dump(), "resolution": resolution}}, target)
+    if inflate is not None:
+        sc = _validated({**sc.model_dump(), "field": {**sc.field.model_dump(), "inflate": inflate}}, target)
+    return sc, name
+
+
 def scen_queries(scenario, scen_path, limit: int | None = None) -> list[Query]:
     """Every line of a MovingAI ``.scen`` on the scenario's map, checked: the file must name
     this map (by file name) and size, and no start or goal may lie on a blocked cell."""
@@ -491,7 +527,7 @@ def write_ompl_log(study: ArenaStudy, path) -> Path:
     return Path(path)
 
 
-__all__ = ["ArenaPlan", "ArenaResult", "ArenaStudy", "MethodSummary", "Query", "arena_plan", "random_queries",
+__all__ = ["ArenaPlan", "ArenaResult", "ArenaStudy", "MethodSummary", "Query", "arena_plan", "arena_scenario", "random_queries",
            "run_arena", "run_task", "scen_queries", "summarise", "write_ompl_log", "write_outputs", "PLANNERS",
            "DEFAULT_PLANNERS", "DEFAULT_CONTROLLERS"
            ]

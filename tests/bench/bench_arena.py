@@ -77,10 +77,9 @@ def bench_astar(n: int, k: int) -> None:
 
 def bench_arena(map_path: Path, scen_path: Path) -> None:
     from hpfviz.batch import default_workers, plan, run_batch
-    from hpfviz.cli.arena import load_arena_target
-    from hpfviz.planners.arena import arena_plan, run_arena
+    from hpfviz.planners.arena import arena_plan, arena_scenario, run_arena
 
-    sc, name = load_arena_target(str(map_path))
+    sc, name = arena_scenario(str(map_path))
     w = default_workers()
     t0 = time.perf_counter()
     p = arena_plan(sc, name, scen=str(scen_path), planners=["astar", "rrt-connect"], controllers=["kinematic", "nadf"],

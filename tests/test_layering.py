@@ -12,6 +12,7 @@ FORBIDDEN = {
     "sim": {"pydantic", "fastapi", "viser", "uvicorn", "starlette", "hpfviz.server", "hpfviz.cli"},
     "control": {"fastapi", "viser", "uvicorn", "starlette", "hpfviz.server", "hpfviz.cli"},
     "scenario": {"fastapi", "viser", "uvicorn", "starlette", "hpfviz.server", "hpfviz.cli"},
+    "planners": {"fastapi", "viser", "uvicorn", "starlette", "hpfviz.server", "hpfviz.cli"},
 }
 
 

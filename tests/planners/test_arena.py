@@ -188,3 +188,23 @@ def test_hpf_trace_is_the_fields_streamline(monkeypatch):
     monkeypatch.setattr(P, "hpf_trace_path", lambda field, start: np.array([start, sc.goal]))
     r = P.plan(ws, sc.start, sc.goal, "hpf-trace", field=fld)
     assert not r.success and r.status == "collided"
+
+
+def test_dask_matches_inline():
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+
+    from hpfviz.planners.arena import arena_plan, arena_scenario, run_arena
+
+    sc, name = arena_scenario(str(MAP))
+    p = arena_plan(sc, name, scen=str(SCEN), limit=4, planners=["astar", "theta*"], controllers=["kinematic"],
+                   duration=30.0)
+    inline = run_arena(p, workers=1, progress=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        dask = run_arena(p, scheduler=cluster.scheduler_address, progress=False)
+    assert dask.backend == "dask" and inline.backend == "inline"
+
+    def strip(rs):
+        return [{k: v for k, v in r.to_json().items() if not k.endswith("time_s")} for r in rs]
+
+    assert strip(dask.results) == strip(inline.results)

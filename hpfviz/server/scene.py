@@ -53,6 +53,7 @@ import viser.uplot as vu
 
 from . import colormaps as cm
 from . import meshing, panels
+from .classic import ClassicOverlay
 from .fieldviz import bilinear, fill_nan_nearest, quiver
 from .runtrace import EXTRA_KEYS, RunTrace, raw_gain
 
@@ -156,6 +157,7 @@ class LabScene:
         self._heatmap_key = None  # (nx, ny, h) of the heat map on screen
         self.message: tuple[str, str] = ("info", "")
 
+        self.classic = ClassicOverlay(self)  # the "classic planners" toggle (hpfviz/server/classic.py)
         self._build_gui()
         if dock_panel:
             try:
@@ -201,6 +203,7 @@ class LabScene:
             self.time_slider = gui.add_slider("time [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0)
             self.speed_dropdown = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
             self.metrics_md = gui.add_markdown("")
+            self.classic_md = gui.add_markdown("")
         with view_tab:
             self.view_button = gui.add_button("3D view", icon=viser.Icon.CUBE)
             self.lock_check = gui.add_checkbox(
@@ -210,6 +213,8 @@ class LabScene:
             self.arrows_check = gui.add_checkbox("arrows", True)
             self.spacing_slider = gui.add_slider("arrow spacing [cells]", min=1, max=64, step=1, initial_value=1)
             self.streamlines_check = gui.add_checkbox("streamlines", False)
+            self.classic_check = gui.add_checkbox(
+                "classic planners", False, hint="A*, Theta*, RRT-Connect paths of this layout and their metrics")
             self.surface_slider = gui.add_slider("3D height [x size]", min=0.05, max=1.0, step=0.05, initial_value=0.3)
 
         @self.timeline_buttons.on_click
@@ -267,6 +272,13 @@ class LabScene:
             if event.target.value:
                 self._start_streamlines()
             self._apply_visibility()
+
+        @self.classic_check.on_update
+        def _(event) -> None:
+            if event.target.value:
+                self.classic.update(self._field, self._scenario)
+            else:
+                self.classic.clear()
 
         @self.surface_slider.on_update
         def _(event) -> None:
@@ -451,6 +463,8 @@ class LabScene:
             self._restyle_all()  # energy (K V) and the heights depend on the field
         if self.streamlines_check.value:
             self._start_streamlines()
+        if self.classic_check.value:
+            self.classic.update(field, scenario)
 
     def _ensure_height(self) -> None:
         """Fill ``_potential_filled`` (NaN-free V) and ``_height`` (normalised) for the current
@@ -897,6 +911,7 @@ class LabScene:
     def close(self) -> None:
         """Stop the ticker (the server itself belongs to the caller)."""
         self._stop.set()
+        self.classic.gen += 1  # a planning job still running is outdated: it never draws
         if self._ticker is not None and self._ticker is not threading.current_thread():
             self._ticker.join(timeout=2.0)
 
@@ -926,6 +941,7 @@ class LabScene:
         for r in self._runs.values():
             self._invalidate(r)
         self._dirty = True
+        self.classic.redraw()
 
     def _draw_run(self, run: RunTrace, t_show: float) -> None:
         T = len(run.t)

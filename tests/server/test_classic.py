@@ -1,0 +1,70 @@
+"""The lab's "classic planners" overlay: paths in their own colours in both views, metric rows,
+recomputed on every layout and never drawn when outdated."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import viser
+
+from hpfviz.field import solve_field
+from hpfviz.planners.workspace import workspace_for
+from hpfviz.scenario import load_scenario
+from hpfviz.server.classic import COLORS
+from hpfviz.server.scene import LabScene
+
+
+def small(name: str, resolution: float):
+    sc = load_scenario(name)
+    return sc.model_copy(update={"world": sc.world.model_copy(update={"resolution": resolution})})
+
+
+@pytest.fixture
+def lab():
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    scene = LabScene(server, max_arrows=60, flush_hz=0)
+    yield scene
+    scene.close()
+    server.stop()
+
+
+def _segments(scene, method):
+    h = scene._node(f"/classic/{method.replace('*', 'star')}")
+    return None if h is None else (np.asarray(h.points), np.asarray(h.colors))
+
+
+def test_toggle_draws_each_planner_in_both_views(lab):
+    sc = small("paper-room", 0.2)
+    lab.set_field(solve_field(sc, method="direct"), sc)
+    assert _segments(lab, "astar") is None  # off by default
+    lab.classic_check.value = True
+    lab.classic.update(lab._field, lab._scenario)  # what the checkbox's handler does
+    assert lab.classic.wait(20)
+    ws = workspace_for(sc)
+    for m in ("astar", "theta*", "rrt-connect"):
+        pts, cols = _segments(lab, m)
+        assert (cols == COLORS[m]).all()
+        assert np.allclose(pts[0, 0, :2], sc.start) and np.allclose(pts[-1, 1, :2], sc.goal)
+        assert ws.path_valid(np.vstack([pts[:, 0, :2], pts[-1:, 1, :2]]))
+        assert m in lab.classic_md.content
+    flat = _segments(lab, "astar")[0][:, :, 2].copy()
+    lab.set_view("3d")
+    lifted = _segments(lab, "astar")[0][:, :, 2]
+    assert np.ptp(lifted) > 0 and np.ptp(flat) == 0  # on the potential surface in 3D, flat in 2D
+    assert "length [m]" in lab.classic_md.content and "min clearance" in lab.classic_md.content
+
+
+def test_new_layout_replaces_and_outdated_jobs_never_draw(lab):
+    a = small("paper-room", 0.2)
+    lab.set_field(solve_field(a, method="direct"), a)
+    lab.classic_check.value = True
+    lab.classic.update(lab._field, lab._scenario)
+    b = a.model_copy(update={"goal": (2.0, 8.5)})
+    fb = solve_field(b, method="direct")
+    lab.set_field(fb, b)  # the hook re-plans the newest layout; the first job is outdated
+    assert lab.classic.wait(20)
+    pts, _ = _segments(lab, "theta*")
+    assert np.allclose(pts[-1, 1, :2], b.goal)
+    lab.classic_check.value = False
+    lab.classic.clear()
+    assert _segments(lab, "astar") is None and lab.classic.results == []

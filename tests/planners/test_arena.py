@@ -208,3 +208,14 @@ def test_dask_matches_inline():
         return [{k: v for k, v in r.to_json().items() if not k.endswith("time_s")} for r in rs]
 
     assert strip(dask.results) == strip(inline.results)
+
+
+def test_cell_size_puts_lengths_in_metres(capsys):
+    code, out, _ = _run(capsys, MAP, "--scen", SCEN, "--limit", "3", "--cell-size", "0.25", "--planners",
+                        "astar,rrt-connect", "--controllers", "", "--workers", "1", "--json")
+    assert code == 0
+    entries = load_scen(SCEN)
+    for r in json.loads(out)["results"]:
+        assert r["optimal_length"] == pytest.approx(0.25 * entries[r["query"]].optimal_length, rel=1e-12)
+        if r["method"] == "astar":
+            assert abs(r["path_length"] - r["optimal_length"]) <= 0.25e-8 and r["min_clearance_m"] == 0.125

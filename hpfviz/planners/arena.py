@@ -248,9 +248,9 @@ def arena_plan(scenario, map_name: str, *, scen=None, starts: int = 20, planners
     common = {"scenario": sc_json, "planners": planners, "controllers": controllers, "params": resolved,
               "time_budget": float(time_budget), "duration": duration, "dt": dt, "seed": int(seed)}
     n_chunks = max(1, min(len(queries), 4 * max(1, workers)))
-    tasks = [{**common, "queries": [asdict(q) for q in queries[int(a):int(b)]]}
-             for a, b in zip(np.linspace(0, len(queries), n_chunks + 1)[:-1], np.linspace(0, len(queries), n_chunks + 1)[1:])
-             if int(b) > int(a)]
+    edges = np.linspace(0, len(queries), n_chunks + 1).astype(int)
+    tasks = [{**common, "queries": [asdict(q) for q in queries[a:b]]}
+             for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
     return ArenaPlan(map_name, scenario, queries, planners, controllers, resolved, float(time_budget), duration, dt,
                      int(seed), tasks, mode, notes)
 

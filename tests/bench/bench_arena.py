@@ -6,7 +6,8 @@ Run on demand:  python tests/bench/bench_arena.py [--size 1024] [--queries 10] [
 
 Measures, in the same run:
   1. A* per query on a size x size map with 20 % random blocked cells (seeded; random-32-32-20's
-     density), long queries in the largest free component; baseline: scipy's Dijkstra
+     density), and on ost003d.map blown up to the same size when present; long queries in the
+     largest free component; baseline: scipy's Dijkstra
      (csgraph, single source over the whole graph) on the same queries, plus the graph build;
      both lengths must agree.
   2. ``hpfviz arena`` on the .scen of ``--scen-map`` (default ../shared/maps/random-32-32-20) with
@@ -50,10 +51,22 @@ def far_queries(ws, k: int, seed: int = 0):
     return out
 
 
-def bench_astar(n: int, k: int) -> None:
+def scaled_movingai(path: Path, n: int):
+    """A real MovingAI map blown up to about n x n (each cell k x k, k = n // size), padded blocked."""
+    from hpfviz.planners.workspace import Workspace
+    from hpfviz.scenario.maps import load_movingai_map
+
+    b = np.asarray(load_movingai_map(path).blocked)
+    k = max(1, n // max(b.shape))
+    big = np.kron(b, np.ones((k, k), bool))
+    big = np.pad(big, ((0, n - big.shape[0]), (0, n - big.shape[1])), constant_values=True)
+    return Workspace.from_shapes([], n, n, big, 1.0), f"{path.name} x{k}"
+
+
+def bench_astar(n: int, k: int, ws=None, label: str = "20% blocked") -> None:
     from hpfviz.planners.grid import astar, dijkstra, grid_graph
 
-    ws = random_map(n)
+    ws = random_map(n) if ws is None else ws
     qs = far_queries(ws, k)
     astar(ws, *qs[0])  # compile
     t0 = time.perf_counter()
@@ -69,7 +82,7 @@ def bench_astar(n: int, k: int) -> None:
         td.append(time.perf_counter() - t0)
         assert abs(la - ld) <= 1e-9 * ld, (s, g, la, ld)
     ta, td = np.array(ta), np.array(td)
-    print(f"A* on {n}x{n} (20% blocked), {k} queries across the map: median {np.median(ta):.3f} s, "
+    print(f"A* on {n}x{n} ({label}), {k} queries across the map: median {np.median(ta):.3f} s, "
           f"max {ta.max():.3f} s per query (target <= 1 s)")
     print(f"  baseline scipy Dijkstra: median {np.median(td):.3f} s per query (+ {t_graph:.2f} s graph build once); "
           f"A* / Dijkstra = {np.median(ta) / np.median(td):.2f}")
@@ -107,6 +120,10 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f}")
     bench_astar(args.size, args.queries)
+    ost = args.scen_map.with_name("ost003d.map")
+    if ost.is_file():  # a Dragon Age map: corridors and rooms instead of random clutter
+        ws, label = scaled_movingai(ost, args.size)
+        bench_astar(args.size, args.queries, ws, label)
     scen = args.scen_map.with_name(args.scen_map.stem + "-random-1.scen")
     if args.scen_map.is_file() and scen.is_file():
         bench_arena(args.scen_map, scen)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..errors import UserError
 from .export import params_arg
 
 
@@ -69,6 +70,11 @@ def run(args) -> int:
     params = params_arg(args.param)
     if args.study == "safety":
         from ..planners.safety import safety_figure, safety_study
+        from ..scenario.maps import is_map_path
+
+        if args.scen is not None or is_map_path(args.scenario):
+            raise UserError("--study safety runs random starts to a scenario's goal: give a preset or scenario "
+                            "file, without --scen")
 
         study = safety_study(scenario, controllers, starts=args.starts or 100, seed=args.seed, duration=args.duration,
                              params=params, workers=args.workers, progress=not args.no_progress)

@@ -51,7 +51,7 @@ class PlanResult:
 
 def check_planners(names) -> list[str]:
     """The names as a list; :class:`UserError` naming the valid ones for any unknown name."""
-    names = [n.strip() for n in names if n.strip()]
+    names = list(dict.fromkeys(n.strip() for n in names if n.strip()))
     bad = [n for n in names if n not in PLANNERS]
     if bad:
         raise UserError(f"unknown planner(s) {', '.join(bad)}; valid: {', '.join(PLANNERS)}")

@@ -231,7 +231,7 @@ def arena_plan(scenario, map_name: str, *, scen=None, starts: int = 20, planners
     from ..control import get_controller
 
     planners = check_planners(list(planners))
-    controllers = [c.strip() for c in controllers if c.strip()]
+    controllers = list(dict.fromkeys(c.strip() for c in controllers if c.strip()))
     for c in controllers:
         get_controller(c)  # UserError naming the accepted ones
     if not planners and not controllers:
@@ -415,7 +415,8 @@ def run_arena(p: ArenaPlan, workers: int | None = None, scheduler: str | None = 
 # ------------------------------------------------------------------ outputs
 def write_outputs(study: ArenaStudy, out_dir) -> list[Path]:
     """Write ``ratio.png`` and ``clearance.png`` (box plots per method), ``success_map.png``
-    (each query's start coloured by the method's outcome, one panel per method) and
+    (each query's start and a line to its goal, coloured by the method's outcome, one panel per
+    method) and
     ``benchmark.log`` (OMPL's benchmark log format, for ``ompl_benchmark_statistics`` /
     Planner Arena).  Returns the files written."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -457,19 +458,23 @@ def success_map(study: ArenaStudy, path) -> Path:
     fig = Figure(figsize=(3.6 * cols, 3.8 * rows_n), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
     sc = study.plan.scenario
-    starts = {q.index: q.start for q in study.plan.queries}
+    queries = {q.index: q for q in study.plan.queries}
     for i, m in enumerate(methods):
         ax = fig.add_subplot(rows_n, cols, i + 1)
         occupancy_image(ax, sc)
         rs = [r for r in study.results if r.method == m]
         for ok, colour, label in ((True, "#2ca02c", "success"), (False, "#d62728", "failure")):
-            pts = np.array([starts[r.query] for r in rs if r.success == ok]).reshape(-1, 2)
-            if len(pts):
-                ax.scatter(pts[:, 0], pts[:, 1], s=10, c=colour, marker="s", lw=0, label=f"{label} ({len(pts)})")
+            qs = [queries[r.query] for r in rs if r.success == ok]
+            if not qs:
+                continue
+            st, gl = np.array([q.start for q in qs]), np.array([q.goal for q in qs])
+            ax.plot(np.stack([st[:, 0], gl[:, 0]]), np.stack([st[:, 1], gl[:, 1]]), color=colour, lw=0.4, alpha=0.35)
+            ax.scatter(st[:, 0], st[:, 1], s=10, c=colour, marker="s", lw=0, label=f"{label} ({len(qs)})")
         ax.set_title(f"{m}: {100 * study.summary[m].success_rate:.0f}% success", fontsize=9)
         ax.set_aspect("equal")
         ax.legend(fontsize=6, loc="upper right", framealpha=0.85)
-    fig.suptitle(f"success map: query starts by outcome ({study.plan.map})", fontsize=10)
+    fig.suptitle(f"success map: each query's start (square) and a line to its goal, by outcome ({study.plan.map})",
+                 fontsize=10)
     fig.savefig(path)
     return Path(path)
 

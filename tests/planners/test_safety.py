@@ -37,3 +37,12 @@ def test_cli_safety_json(capsys, tmp_path):
     data = json.loads(capsys.readouterr().out)
     assert data["controllers"] == ["nadf"] and len(data["cells"]) == 12 and data["starts"] == 6
     assert (tmp_path / "safety.png").is_file()
+
+
+def test_cli_safety_needs_a_scenario_goal(capsys, tmp_path):
+    from pathlib import Path
+
+    data = Path(__file__).resolve().parents[1] / "data"
+    code = main(["arena", str(data / "arena-40x30.map"), "--study", "safety", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--study safety runs random starts" in err and len(err.strip().splitlines()) == 1

@@ -89,8 +89,12 @@ class MethodSummary:
     statuses: dict[str, int]
 
 
-@dataclass
+@dataclass(frozen=True)
 class ArenaPlan:
+    """What :func:`run_arena` runs: the checked queries, methods, resolved controller params,
+    the OMPL ``time_budget`` [s] and controller horizon ``duration`` [s], and the ``tasks``
+    (picklable dicts, a chunk of queries each); ``mode`` is ``"scen"`` or ``"random"``."""
+
     map: str
     scenario: object
     queries: list[Query]
@@ -106,8 +110,11 @@ class ArenaPlan:
     notes: list[str] = field(default_factory=list)
 
 
-@dataclass
+@dataclass(frozen=True)
 class ArenaStudy:
+    """A finished study: one :class:`ArenaResult` per (query, method), sorted by method then
+    query; ``summary`` per method; ``backend`` ("inline" | "processes" | "dask"); ``wall_s``."""
+
     plan: ArenaPlan
     results: list[ArenaResult]
     summary: dict[str, MethodSummary]

@@ -32,8 +32,10 @@ class SafetyCell:
     timeout: float
 
 
-@dataclass
+@dataclass(frozen=True)
 class SafetyStudy:
+    """Every (controller, inflate, K) cell, and the batch study behind each (inflate, K)."""
+
     cells: list[SafetyCell]
     controllers: list[str]
     inflates: list[float]

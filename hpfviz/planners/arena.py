@@ -300,6 +300,23 @@ def _row(q: Query, opt, method, success, status, m=None, plan_t=None, sim_t=None
                               plan_t, sim_t, status))
 
 
+def _with_robot_for(sc, controller: str, fld):
+    """The scenario with a robot the controller drives: its own when the kinds match, else the
+    default robot of the controller's kind; a diff-drive robot then starts facing the field's
+    descent direction at the start (a point robot has no heading)."""
+    from ..control import get_controller
+    from ..scenario import DiffDriveRobot, PointRobot
+
+    kind = get_controller(controller).robot
+    if sc.robot.kind == kind:
+        return sc
+    if kind == "point":
+        return sc.model_copy(update={"robot": PointRobot()})
+    g = np.zeros(2) if fld is None else np.asarray(fld.guidance(np.array([sc.start])))[0]
+    theta0 = float(np.arctan2(g[1], g[0])) if np.hypot(*g) > 0 else DiffDriveRobot().theta0
+    return sc.model_copy(update={"robot": DiffDriveRobot(theta0=theta0)})
+
+
 def run_task(task: dict) -> list[dict]:
     """Run every planner and controller on the task's queries; one row dict per (query, method)."""
     from ..field import solve_field
@@ -333,14 +350,15 @@ def run_task(task: dict) -> list[dict]:
             r = plan(ws, q.start, q.goal, p, time_budget=task["time_budget"], seed=task["seed"] * 1_000_003 + q.index,
                      field=fld, graph=graph, field_time_s=field_t)
             rows.append(_row(q, opt, p, r.success, r.status, r if r.path is not None else None, r.plan_time_s))
-        view = _Geometry(sc, base["shapes"])
+        views = {c: _Geometry(_with_robot_for(sc, c, fld), base["shapes"]) for c in task["controllers"]}
         prep_t = field_t
         if fld is not None and task["controllers"]:
             # one step first: the simulator's per-field precomputation (the clearance bound of the
             # collision kernel) is planning-side work, counted with the field solve, not as sim time
+            c0 = task["controllers"][0]
             t0 = time.perf_counter()
-            simulate_batch(view, np.array([q.start]), [(task["controllers"][0], task["params"].get(
-                task["controllers"][0], {}))], field=fld, duration=task["dt"] or 0.01, dt=task["dt"])
+            simulate_batch(views[c0], np.array([q.start]), [(c0, task["params"].get(c0, {}))], field=fld,
+                           duration=task["dt"] or 0.01, dt=task["dt"])
             prep_t = field_t + time.perf_counter() - t0
         for c in task["controllers"]:
             if fld is None:
@@ -348,7 +366,7 @@ def run_task(task: dict) -> list[dict]:
                 continue
             dt = task["dt"] or 0.01
             every = max(1, int(task["duration"] / dt / 4000))
-            res = simulate_batch(view, np.array([q.start]), [(c, task["params"].get(c, {}))], field=fld,
+            res = simulate_batch(views[c], np.array([q.start]), [(c, task["params"].get(c, {}))], field=fld,
                                  duration=task["duration"], dt=task["dt"], record_every=every)
             traj = res.trajectories[0, 0]
             m = path_metrics(ws, traj[np.isfinite(traj).all(axis=1)])

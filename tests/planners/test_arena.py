@@ -219,3 +219,14 @@ def test_cell_size_puts_lengths_in_metres(capsys):
         assert r["optimal_length"] == pytest.approx(0.25 * entries[r["query"]].optimal_length, rel=1e-12)
         if r["method"] == "astar":
             assert abs(r["path_length"] - r["optimal_length"]) <= 0.25e-8 and r["min_clearance_m"] == 0.125
+
+
+def test_diff_drive_controllers_drive_a_diff_drive_robot(capsys):
+    code, out, _ = _run(capsys, MAP, "--scen", SCEN, "--limit", "1", "--planners", "", "--controllers",
+                        "dd-kinematic,kinematic", "--workers", "1", "--duration", "1", "--json")
+    assert code == 0
+    rows = {r["method"]: r for r in json.loads(out)["results"]}
+    assert set(rows) == {"dd-kinematic", "kinematic"}
+    for r in rows.values():
+        assert r["status"] in ("timeout", "collided", "reached") and r["sim_time_s"] is not None
+        assert r["path_length"] > 0  # it moved

@@ -139,7 +139,8 @@ def auto_dt(params: dict[str, dict], gains: dict[str, float]) -> dict[str, float
     return out
 
 
-def _has_auto(params: dict[str, dict]) -> bool:
+def has_auto(params: dict[str, dict]) -> bool:
+    """Whether any controller's gain is left to :func:`path_gains`."""
     return any(v == AUTO for p in params.values() for v in p.values())
 
 
@@ -203,7 +204,7 @@ def plan(scenario, controllers: list[str], params: dict | None = None, scen: str
         if starts < 1:
             raise UserError(f"--starts must be >= 1, got {starts}")
         pts = random_free_starts(scenario, starts, seed, margin)
-        if _has_auto(resolved):
+        if has_auto(resolved):
             from ..field import solve_field
 
             gains = path_gains(solve_field(scenario), pts, duration, max(scenario.world.width, scenario.world.height))
@@ -279,7 +280,7 @@ def run_task(task: dict) -> list[dict]:
     view = MapGeometry(sc)
     params = task["params"]
     dts = task.get("dts") or {}
-    if _has_auto(params):
+    if has_auto(params):
         gains = path_gains(fld, starts, task["duration"], max(sc.world.width, sc.world.height))
         if task["dt"] is None:
             dts = auto_dt(params, gains)
@@ -439,7 +440,11 @@ def _start_method() -> str:
     return "spawn" if main_file and os.path.isfile(main_file) else "fork"
 
 
-def _run_dask(tasks, scheduler, client, bar) -> list[dict]:
+def _run_dask(tasks, scheduler, client, bar, fn=None, size=None) -> list[dict]:
+    """Run ``fn`` (default :func:`run_task`) on every task on a Dask cluster; ``size(task)``
+    is the progress each finished task adds (default its number of starts)."""
+    fn = run_task if fn is None else fn
+    size = (lambda t: len(t["starts"])) if size is None else size
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -451,12 +456,12 @@ def _run_dask(tasks, scheduler, client, bar) -> list[dict]:
         except (OSError, TimeoutError, ValueError) as exc:
             raise UserError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
     try:
-        futs = client.map(run_task, tasks, pure=False)
+        futs = client.map(fn, tasks, pure=False)
         index = {f.key: t for f, t in zip(futs, tasks)}
         rows = []
         for fut in as_completed(futs):
             rows += fut.result()
-            bar.update(len(index[fut.key]["starts"]))
+            bar.update(size(index[fut.key]))
         return rows
     finally:
         if own:

@@ -1,4 +1,4 @@
-"""01 - Neumann vs Dirichlet harmonic fields (paper eq. 1; NOTES section 1).
+"""01 - Neumann vs Dirichlet harmonic fields (paper eq. 1; docs/field.md).
 
 Teaches: how the boundary conditions of the Laplace problem shape the guidance field.  The
 Neumann setting (walls insulating, V = 1 at the start, 0 at the goal) keeps a usable gradient

@@ -1,7 +1,7 @@
 """04 - Damping sweep (paper eq. 3, Fig. 5).
 
 Teaches: more linear damping B tames the inertial transients but slows the robot down in
-proportion - settling times grow roughly like B (NOTES section 6: 121 / 287 / 571 s for
+proportion - settling times grow roughly like B (docs/reference-room.md: 121 / 287 / 571 s for
 B = 1 / 2.5 / 5 at K = 4).
 
 Run: python examples/04_damping_sweep.py [--quick] [--out DIR]

@@ -2,7 +2,7 @@
 
 Teaches: damp only the motion across the guidance (and along it only when it opposes the
 guidance).  With Bd = 2.5 the robot keeps to the path and settles about 5x faster than linear
-damping B = 1 (NOTES section 6: Ts 23.2 s vs 121 s at K = 4).  NADF is passive: the energy
+damping B = 1 (docs/reference-room.md: Ts 23.2 s vs 121 s at K = 4).  NADF is passive: the energy
 E = K V + |v|^2 / 2 cannot rise in the continuous model; the run reports the largest rise it saw
 (a small fraction of E(0): bilinear sampling makes the guidance only nearly a gradient).
 

@@ -1,7 +1,7 @@
 """07 - Kinematic differential drive on the road field (paper eq. 8-10, Fig. 13-14).
 
 Teaches: a nonholonomic robot cannot follow -grad V directly; the planner turns it towards
-the guidance, omega = -k_theta wrap(theta - arg(-grad V)) (NOTES section 4 sign fix), and
+the guidance, omega = -k_theta wrap(theta - arg(-grad V)) (docs/controllers.md sign fix), and
 drives forward along it.  From any initial heading it joins the centre of the road.
 
 Run: python examples/07_diff_drive_kinematic.py [--quick] [--out DIR]

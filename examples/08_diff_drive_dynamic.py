@@ -2,7 +2,7 @@
 
 Teaches: with mass, feeding the guidance straight to the wheel torques diverges (Fig. 15).
 Rate feedback in the robot's natural coordinates (13) stabilises it; making the damping
-direction sensitive (15) and jointly sensitive (16) cuts the overshoot (NOTES section 4:
+direction sensitive (15) and jointly sensitive (16) cuts the overshoot (docs/controllers.md:
 with Kp < Kd, (16) < (15) < (13)).
 
 Run: python examples/08_diff_drive_dynamic.py [--quick] [--out DIR]

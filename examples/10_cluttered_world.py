@@ -3,7 +3,7 @@
 Teaches: the full pipeline in clutter - solve the HPF, trace the holonomic kinematic path
 (Fig. 21), then drive the dynamic diff-drive robot with planner (16).  Two parameter sets:
 'paper' (Kp 0.001, Kd 60, raw) hugs the path but crawls; 'practical' moves at ~0.5 m/s and
-still stays clear of the obstacles (NOTES section 4).
+still stays clear of the obstacles (docs/controllers.md).
 
 Run: python examples/10_cluttered_world.py [--quick] [--out DIR]
 """

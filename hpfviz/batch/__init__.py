@@ -7,7 +7,7 @@ Two kinds of study (:func:`plan`):
   optimal length (8-connected grid path, × cell size) is reported.
 * ``starts``: N random free starts (seeded; cell centres in the goal's connected component) to
   the scenario's goal, on the scenario's own field (the robot displaced anywhere, as a
-  disturbance might: NOTES section 1, "usable everywhere").
+  disturbance might: docs/field.md, "usable everywhere").
 
 Tasks are plain dicts run by :func:`run_task` (picklable; the same function runs inline, in a
 process pool, or on Dask workers) and return one row per (pair, controller).  Map obstacles take
@@ -32,7 +32,7 @@ STATUSES = ("reached", "collided", "timeout", "unreachable")
 DEFAULT_DURATION_S = 200.0
 DEFAULT_DT_S = 0.01
 TIME_CONSTANT_S = 7.0
-"""c = L / sqrt(K) of NOTES section 2: without an explicit K the raw gain is K = (L / 7 s)^2."""
+"""c = L / sqrt(K) of docs/scaling.md: without an explicit K the raw gain is K = (L / 7 s)^2."""
 
 
 # ------------------------------------------------------------------ planning

@@ -18,7 +18,7 @@ dd-kinematic       (x, y, theta)       wheel speeds (omega_R, omega_L) [rad/s]
 dd-dynamic         (x, y, theta, v, w) wheel torques (T_R, T_L) [N m]
 =================  ==================  =========================================
 
-Guidance scaling (NOTES section 2): the potential V is dimensionless, so the paper's "−∇V"
+Guidance scaling (docs/scaling.md): the potential V is dimensionless, so the paper's "−∇V"
 needs a gain.  ``raw``: ``u_g = −K ∇V`` with K [m²/s²], so u_g is an acceleration [m/s²]
 (for the kinematic controller, whose law is ẋ = u_g, read K in m²/s and u_g in m/s).
 ``unit``: ``u_g = −a ∇V/|∇V| · min(1, d_goal / 0.5 m)`` with a [m/s²]; the taper makes the
@@ -40,13 +40,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from ..errors import UserError
 
 TAPER_RADIUS_M = 0.5
-"""Radius [m] of the goal taper of the ``unit`` scaling (NOTES section 2)."""
+"""Radius [m] of the goal taper of the ``unit`` scaling (docs/scaling.md)."""
 
 ModelName = Literal["point-kinematic", "point-dynamic", "dd-kinematic", "dd-dynamic"]
 
 
 class ControllerParams(BaseModel):
-    """Parameters every controller accepts: the guidance scaling (NOTES section 2)."""
+    """Parameters every controller accepts: the guidance scaling (docs/scaling.md)."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -102,7 +102,7 @@ class Controller:
 
 # ---------------------------------------------------------------------- guidance scaling
 def scaled_guidance(field, points: np.ndarray, t: float | None, params: ControllerParams, goal=None) -> np.ndarray:
-    """The guidance the controller sees, u_g (N, 2), at ``points`` (N, 2) [m] (NOTES section 2).
+    """The guidance the controller sees, u_g (N, 2), at ``points`` (N, 2) [m] (docs/scaling.md).
 
     ``field`` is anything with ``guidance(points, t=None, unit=False) -> -grad V (N, 2) [1/m]``
     (a grid :class:`hpfviz.field.Field` or an analytic field).  ``goal`` (2,) [m] enables the

@@ -1,13 +1,13 @@
 """Direction-sensitive damping for the differential drive (paper eq. 15, with the sign fix).
 
 The turning rate is damped towards the kinematic reference w_ref = -k_theta e (eq. 7 with the
-NOTES section 4 sign fix) instead of towards zero::
+docs/controllers.md sign fix) instead of towards zero::
 
     (T_R, T_L) = B^-1 [ Kp (|u_g|, 0) - Kd (rho_dot, theta_dot - w_ref) ]       (eq. 15)
 
 closed loop ``dv/dt = Kp |u_g| - Kd v``, ``dw/dt = -Kd (w + k_theta e)``: the heading stiffness is
 Kd k_theta (eq. 13 has Kp), so (15) beats (13) with the same coefficients when Kp < Kd k_theta
-(NOTES section 4).  rho_dot is the signed forward speed v (see :mod:`.dd_linear`).
+(docs/controllers.md).  rho_dot is the signed forward speed v (see :mod:`.dd_linear`).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ guidance, zero at right angles, reverse when opposite::
 
     (T_R, T_L) = B^-1 [ Kp (|u_g| cos e, 0) - Kd (rho_dot, theta_dot - w_ref) ]  (eq. 16)
 
-with e = wrap(theta - arg(u_g)) and w_ref = -k_theta e (NOTES section 4; with the paper's literal
+with e = wrap(theta - arg(u_g)) and w_ref = -k_theta e (docs/controllers.md; with the paper's literal
 sign (16) ends in reverse gear with a chattering heading).  rho_dot is the signed forward
 speed v (see :mod:`.dd_linear`): (16) commands reverse, and damping |v| would run away.
 
@@ -23,7 +23,7 @@ speed v (see :mod:`.dd_linear`): (16) commands reverse, and damping |v| would ru
   to the obstacles, 0.20 m; with the singular start of the first field engines it collided),
   but at 0.75 m/s (a = 1.5) it leaves the path by 1.0 m and stalls against an obstacle at
   0.09 m, where k_theta 4 arrives 0.36 m clear: at practical speeds the heading gain must be
-  raised (NOTES section 4).
+  raised (docs/controllers.md).
 """
 
 from __future__ import annotations

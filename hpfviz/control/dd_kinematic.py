@@ -3,11 +3,11 @@
 Eq. 7 sets the forward speed to the guidance magnitude and the turning rate from the heading
 error; eq. 10 maps them to wheel speeds with A^+ = A^-1 (eq. 9)::
 
-    v = |u_g|,   w = -k_theta wrap(theta - arg(u_g))                          (eq. 7, NOTES 4)
+    v = |u_g|,   w = -k_theta wrap(theta - arg(u_g))                          (eq. 7, docs/controllers.md)
     (omega_R, omega_L) = A^-1 (v, w)                                          (eq. 10)
 
 The paper prints w = theta - arg(-grad V); that sign is unstable (the heading runs away from
-the guidance), so, as NOTES section 4 binds, the turning command is -k_theta e.  With the raw
+the guidance), so, as docs/controllers.md binds, the turning command is -k_theta e.  With the raw
 scaling read K in m²/s so that v [m/s] (as for the holonomic ``kinematic`` controller).
 
 Known limit (measured on ``paper-clutter``): v = |u_g| ignores the heading, so near a goal the

@@ -2,7 +2,7 @@
 
     (T_R, T_L) = B^-1 [ Kp (|u_g|, -e) - Kd (rho_dot, theta_dot) ]               (eq. 13)
 
-with e = wrap(theta - arg(u_g)) (NOTES section 4: the paper's +e is unstable, the sign is fixed
+with e = wrap(theta - arg(u_g)) (docs/controllers.md: the paper's +e is unstable, the sign is fixed
 here and in eq. 15-16) and B of eq. 12 inverted exactly, so the closed loop is
 ``dv/dt = Kp |u_g| - Kd v``, ``dw/dt = -Kp e - Kd w`` whatever r, W, M and the inertia model.
 
@@ -10,13 +10,13 @@ rho_dot: eq. 14 defines it as sqrt(xdot² + ydot²) = |v|.  We use the *signed* 
 (equal to eq. 14 whenever v >= 0, which (13) and (15) keep from rest); with |v| the speed
 damping would push a reversing robot (eq. 16 commands reverse) further backwards.
 
-Stability on the road (NOTES section 4 field, centre line y_ref, speed v ≈ Kp |u_g| / Kd):
+Stability on the road (docs/controllers.md field, centre line y_ref, speed v ≈ Kp |u_g| / Kd):
 linearised about the centre line the lateral loop is third order,
 ``s³ + Kd s² + S s + S k v = 0`` with heading stiffness S = Kp for (13) and S = Kd k_theta for
 (15)/(16) (cos e ≈ 1 there); Routh-Hurwitz: stable iff **Kd > k v** for all three laws.  At
 Kd = k v the robot weaves for ever (a limit of stability, not a bug).  The defaults Kp = 1,
 Kd = 2 with the raw K = 2 give v = 1 m/s, i.e. Kd = 2 k v, and Kp < Kd k_theta so that (15)
-beats (13) (NOTES section 4).
+beats (13) (docs/controllers.md).
 
 Units: with the raw scaling u_g is an acceleration [m/s²], Kp is dimensionless in the speed row
 and [1/s²] in the heading row (the paper's single gain), Kd [1/s].

@@ -1,7 +1,7 @@
 """Linear damping (paper eq. 3): ẍ = −B ẋ − ∇V, i.e. the force F = u_g − B ẋ [N].
 
 B [1/s] (per unit mass).  Small B lets the robot's momentum carry it into walls (the paper's
-Fig. 5); large B keeps it on the path but makes it crawl (NOTES section 6).
+Fig. 5); large B keeps it on the path but makes it crawl (docs/reference-room.md).
 """
 
 from __future__ import annotations

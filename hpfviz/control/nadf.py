@@ -1,4 +1,4 @@
-"""Nonlinear anisotropic damping force, NADF (paper eq. 4), as resolved in NOTES section 3.
+"""Nonlinear anisotropic damping force, NADF (paper eq. 4), as resolved in docs/controllers.md.
 
 With ĝ = u_g/|u_g| and n ⟂ ĝ (so ẋ = (ĝᵀẋ) ĝ + (nᵀẋ) n), the force is F = u_g + u_d [N]::
 

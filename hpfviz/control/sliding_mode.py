@@ -1,4 +1,4 @@
-"""Sliding-mode tracking of the guidance (Guldner & Utkin 1995; paper Fig. 9-10; NOTES section 3).
+"""Sliding-mode tracking of the guidance (Guldner & Utkin 1995; paper Fig. 9-10; docs/controllers.md).
 
 Sliding surface s = ẋ − v_ref(x) with v_ref = λ u_g [m/s] (λ [s] the surface gain turns the
 scaled guidance into a reference velocity).  Control, per component::

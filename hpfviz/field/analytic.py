@@ -1,7 +1,7 @@
 """Analytic guidance fields without a grid: the paper's "move right and stay at the centre of
 the road" field (Fig. 13) and its time-varying centre line for the tracking test (Fig. 20).
 
-Road field (NOTES section 4)::
+Road field (docs/controllers.md)::
 
     -grad V(x, y, t) = U [1, -k (y - y_ref(t))]        [1/m]
 
@@ -26,7 +26,7 @@ import numpy as np
 REFERENCE_KINDS = ("constant", "step", "pulse", "square", "sine")
 
 ROAD_BAND_M = 0.02
-"""Settling band [m] of the road metrics (NOTES section 5: Ts on the road uses a 2 cm band)."""
+"""Settling band [m] of the road metrics (docs/metrics.md: Ts on the road uses a 2 cm band)."""
 
 
 @dataclass(frozen=True)
@@ -168,7 +168,7 @@ class RoadField:
         return np.asarray(y, dtype=float) - np.asarray(self.y_ref(t), dtype=float) * np.ones_like(t)
 
     def extra_metrics(self, result) -> dict:
-        """The road's own metrics (NOTES section 5, "overshoot on the road step"), merged into a
+        """The road's own metrics (docs/metrics.md, "overshoot on the road step"), merged into a
         run's metrics by the simulator (the road has no goal, so the goal metrics are None).
 
         ``road_step_m``            |y(0) − y_ref(0)|, the step the robot must correct [m]
@@ -211,7 +211,7 @@ class RoadField:
     def to_json(self) -> dict:
         ref = self.y_ref.to_json() if isinstance(self.y_ref, Reference) else {"kind": "callable"}
         return {"kind": "road", "U": self.U, "k": self.k, "y_ref": ref,
-                "equation": "-grad V = U [1, -k (y - y_ref(t))] (NOTES 4, Fig. 13/20)"}
+                "equation": "-grad V = U [1, -k (y - y_ref(t))] (docs/controllers.md, Fig. 13/20)"}
 
 
 def field_for(scenario) -> RoadField | None:

@@ -1,6 +1,6 @@
 """Exponential flatness remedy: nested re-solves of the potential *relative to a reference*.
 
-The problem (NOTES §1).  In a dead end or a long side corridor of width w the harmonic
+The problem (docs/field.md).  In a dead end or a long side corridor of width w the harmonic
 potential approaches a constant like exp(-pi d / w): 40 widths in, the variation is ~1e-55 of
 the potential's range, far below double precision (1e-16).  The computed V is then constant
 to the last bit, |grad V| is 0 or round-off noise, and a controller has no usable direction.

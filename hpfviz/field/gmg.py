@@ -1,6 +1,6 @@
 """Geometric multigrid for masked cell-centred grids (``method="gmg"``), CG-accelerated.
 
-Written for these systems (NOTES §1b: off-the-shelf AMG spends ~900 stencil sweeps at 1024²;
+Written for these systems (docs/solvers.md: off-the-shelf AMG spends ~900 stencil sweeps at 1024²;
 a multigrid that knows the grid needs a few dozen):
 
 * **Coarsening**: 2x2 cell blocks.  With the piecewise-constant prolongation P over the
@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-try:  # numba makes one stencil sweep ~6x cheaper than numpy (NOTES §1b: 0.65 vs 3.7 ms at 1024²)
+try:  # numba makes one stencil sweep ~6x cheaper than numpy (docs/solvers.md: 0.65 vs 3.7 ms at 1024²)
     from numba import njit
 except ImportError:  # pragma: no cover - numba is a declared dependency
     njit = None

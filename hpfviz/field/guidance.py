@@ -134,7 +134,7 @@ def trace_batch(rt, blocked, h, starts, goal, goal_radius, *, step, max_steps, k
 
 @dataclass
 class FieldStats:
-    """Flatness of a solved field (NOTES §1).
+    """Flatness of a solved field (docs/field.md).
 
     ``min_grad`` [1/m]: min of the raw |grad V| over reachable non-goal cells; ``median_grad``
     [1/m]; ``flat_cells``: reachable non-goal cells whose raw |grad V| h is below round-off

@@ -2,9 +2,9 @@
 
 * ``gmg``    (the default) geometric multigrid for masked grids, :mod:`hpfviz.field.gmg`.
 * ``amg``    pyamg smoothed aggregation + CG; BLAS pinned to one thread around the setup
-             (NOTES §1b: OpenBLAS threading made the setup 10-30x slower on 2 cores).
+             (docs/solvers.md: OpenBLAS threading made the setup 10-30x slower on 2 cores).
 * ``direct`` sparse LU (SuperLU).  Factorisation reuse for moving terminals lives in
-             :class:`TerminalSolver` (grounded Laplacian / capacitance trick, NOTES §1b).
+             :class:`TerminalSolver` (grounded Laplacian / capacitance trick, docs/solvers.md).
 * ``sor``    vectorised red-black SOR with Young's optimal omega — the teaching baseline.
 
 Every iterative method stops on the relative residual ``|b - A v| / |b| <= tol``.
@@ -47,7 +47,7 @@ _BLAS = None
 def one_blas_thread():
     """Context manager: BLAS limited to one thread.  The solves call BLAS only in small pieces
     (vector dots, the coarse-level LU and its triangular solves); OpenBLAS's worker threads then
-    cost more than they give, 2x on a busy 2-core machine (NOTES §1b).  The controller is made
+    cost more than they give, 2x on a busy 2-core machine (docs/solvers.md).  The controller is made
     once (its first lookup of the loaded libraries is the slow part); entering costs ~10 µs."""
     global _BLAS
     if _BLAS is None:
@@ -205,7 +205,7 @@ def solve_linear(method: str, A, b, x0=None, *, tol=1e-10, idx=None, progress=No
 class TerminalSolver:
     """Sparse LU of the *terminal-independent* matrix, reused when only the start/goal move.
 
-    NOTES §1b.  Neumann: the graph Laplacian L of the domain grounded at one cell of each of
+    docs/solvers.md.  Neumann: the graph Laplacian L of the domain grounded at one cell of each of
     its connected components (the domain is every cell connected to *some* goal cell, so a goal
     disk across a thin wall gives several; their rows and columns removed, L is nonsingular).
     Dirichlet: the Laplacian with the wall ghosts at V = 1 and every domain cell unknown.  For

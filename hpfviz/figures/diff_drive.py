@@ -1,7 +1,7 @@
 """Differential-drive figures of the paper (Fig. 13-14, 15, 17-19, 20, 21-23).
 
 Road figures use the analytic road field −∇V = U [1, −k (y − y_ref(t))] of presets
-``paper-road`` / ``paper-tracking`` (NOTES section 4, sign fix ω = −k_θ wrap(θ − arg(−∇V)));
+``paper-road`` / ``paper-tracking`` (docs/controllers.md, sign fix ω = −k_θ wrap(θ − arg(−∇V)));
 the cluttered-room figures use preset ``paper-clutter`` with both ``dd-joint`` parameter sets
 (``paper``: Kp 0.001, Kd 60, raw; ``practical``: a unit field at a useful speed)."""
 
@@ -113,12 +113,12 @@ def _compare_road(ctx, runs, title, name):
 def fig17_19(ctx: FigureContext) -> FigureOutput:
     """Fig. 17: planner (13) (linear damping in the robot's natural coordinates) for several Kd;
     Fig. 18: (15) direction-sensitive vs (13); Fig. 19: (15) vs (16) jointly sensitive.  Same
-    coefficients (Kp = 1 < Kd = 2, k_θ = 1, NOTES section 4), same horizon."""
+    coefficients (Kp = 1 < Kd = 2, k_θ = 1, docs/controllers.md), same horizon."""
     sc = ctx.scenario("paper-road", robot={"theta0": math.pi / 2})
     duration = ctx.horizon(30.0, 10.0)
     files, metrics = [], {}
     runs17 = []
-    for Kd in (1.5, 3.0, 8.0):  # stable for Kd > k v (NOTES 4); Kd = 0.5 diverges
+    for Kd in (1.5, 3.0, 8.0):  # stable for Kd > k v (docs/controllers.md); Kd = 0.5 diverges
         params = {"Kp": 1.0, "Kd": Kd}
         run = ctx.run(sc, "dd-linear", params, duration=duration)
         runs17.append((f"(13) Kp = 1, Kd = {Kd:g}", run))
@@ -166,7 +166,7 @@ def fig21_23(ctx: FigureContext) -> FigureOutput:
     """Fig. 21: guidance field and holonomic kinematic path in clutter; Fig. 22: the dynamic
     diff-drive trajectory of planner (16) and its orientation θ(t); Fig. 23: wheel torques.
     Both parameter sets are shown: 'paper' (Kp 0.001, Kd 60) crawls along the holonomic path,
-    'practical' moves at a useful speed (NOTES section 4)."""
+    'practical' moves at a useful speed (docs/controllers.md)."""
     try:
         from ..control.dd_joint import PARAM_SETS
     except ImportError as exc:

@@ -1,5 +1,5 @@
 """Point-mass figures of the paper (Fig. 4, 5, 7-8, 9-10) on the reference room (preset
-``paper-room``, NOTES section 6) in the raw scaling with K = 4 m^2/s^2, the gain of the NOTES
+``paper-room``, docs/reference-room.md) in the raw scaling with K = 4 m^2/s^2, the gain of its
 reference table, from rest, RK4."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 from .common import FigureContext, FigureOutput, distance_to_goal, draw_world, label_of, run_metrics
 
 K = 4.0
-"""Raw guidance gain [m^2/s^2] used by every point-mass figure (NOTES section 6)."""
+"""Raw guidance gain [m^2/s^2] used by every point-mass figure (docs/reference-room.md)."""
 
 SWEEP_DT = 0.02
 """Step [s] of the long damping-sweep runs (RK4; the dynamics are smooth, eigenvalues >= -5 /s)."""

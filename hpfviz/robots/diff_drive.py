@@ -12,7 +12,7 @@ Dynamic, state (x, y, theta, v, w) [m, m, rad, m/s, rad/s], control wheel torque
     d/dt (v, w) = B (T_R, T_L)                                              (eq. 12)
 
 ``inertia="paper"`` uses B exactly as printed, B = (1/M) [[1/r, 1/r], [-4r/W^3, 4r/W^3]].  Its
-turning row is odd (NOTES section 4): a right-wheel torque turns the robot *clockwise*, opposite
+turning row is odd (docs/controllers.md): a right-wheel torque turns the robot *clockwise*, opposite
 to eq. 9's kinematics, and its units only work out with W read as a length scale.  ``inertia=
 "physical"`` uses a rigid body with yaw inertia I = M W^2 / 12 (a uniform rod of length W)::
 
@@ -29,7 +29,7 @@ the control is zeroed before the dynamics (:func:`apply_slip`).  Eq. 12 has no r
 resistance, so at a steady cruise the torque laws command ~0 torque and a slip there changes
 nothing; a slip matters while the robot accelerates or turns (the tests slip during the approach).
 
-Heading convention (NOTES section 4, the binding sign fix): the heading error is
+Heading convention (docs/controllers.md, the binding sign fix): the heading error is
 ``e = wrap(theta - arg(u_g))`` in (-pi, pi] and the turning command is ``-k_theta e``; the
 paper's literal ``+e`` is unstable.  Where u_g = 0 (the goal cell) e := 0.
 
@@ -128,7 +128,7 @@ def wrap_angle(a) -> np.ndarray:
 
 
 def heading_error(theta: np.ndarray, ug: np.ndarray) -> np.ndarray:
-    """e = wrap(theta − arg(u_g)) (N,) [rad] (NOTES section 4); 0 where u_g = 0."""
+    """e = wrap(theta − arg(u_g)) (N,) [rad] (docs/controllers.md); 0 where u_g = 0."""
     ug = np.atleast_2d(ug)
     e = wrap_angle(np.asarray(theta, dtype=float) - np.arctan2(ug[:, 1], ug[:, 0]))
     return np.where((ug[:, 0] == 0) & (ug[:, 1] == 0), 0.0, e)

@@ -140,7 +140,7 @@ class RoadReference(_Model):
 
 class RoadSpec(_Model):
     """Analytic "move right and stay at the centre line" field, -grad V = U [1, -k (y - y_ref(t))]
-    (NOTES section 4).  No grid is solved; the road has no goal (runs end at their horizon)."""
+    (docs/controllers.md).  No grid is solved; the road has no goal (runs end at their horizon)."""
 
     kind: Literal["road"] = "road"
     U: float = Field(default=1.0, gt=0, le=1e3, description="Field strength U [1/m].")

@@ -4,7 +4,7 @@
 ``stepper(...)`` returns a :class:`Stepper` the live lab advances N steps at a time.
 
 At every step the simulator samples the field's guidance at the robot position, scales it
-(:func:`hpfviz.control.scaled_guidance`, NOTES section 2), asks the controller for a control,
+(:func:`hpfviz.control.scaled_guidance`, docs/scaling.md), asks the controller for a control,
 optionally applies the wheel-slip hook of the robot model, and integrates the model's
 ``rhs`` with the control re-evaluated at every RK4 stage (continuous feedback).
 
@@ -25,7 +25,7 @@ Events, checked after every step:
 - **stalled** (informational, not terminal): speed below 1 mm/s for 2 s away from the goal,
   e.g. the classic APF in a local minimum.
 
-Defaults: ``dt = 0.01 s`` (NOTES section 6), ``duration = 600 s`` (long enough for the slow
+Defaults: ``dt = 0.01 s`` (docs/reference-room.md), ``duration = 600 s`` (long enough for the slow
 linear-damping runs of the reference room; a run stops earlier when it reaches the goal).
 Caps from :mod:`hpfviz.limits`: ``MAX_DURATION_S`` and ``MAX_STEPS`` (duration / dt).
 """

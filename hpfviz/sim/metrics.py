@@ -1,4 +1,4 @@
-"""Run metrics, defined once here (NOTES section 5) and used by the CLI, the API and the lab.
+"""Run metrics, defined once here (docs/metrics.md) and used by the CLI, the API and the lab.
 
 Notation: x(t) the robot position [m], x_g the goal, d0 = |x(0) − x_g| the initial distance,
 ε = 2 % of d0 the settling band, u(t) the control (force [N], velocity [m/s], wheel speeds
@@ -50,10 +50,10 @@ from __future__ import annotations
 import numpy as np
 
 EXCLUDE_RADIUS_M = 0.5
-"""Radius [m] around start and goal excluded from ``peak_control_excl`` (NOTES section 5)."""
+"""Radius [m] around start and goal excluded from ``peak_control_excl`` (docs/metrics.md)."""
 
 SETTLING_FRACTION = 0.02
-"""ε = 2 % of the start–goal distance (NOTES section 5)."""
+"""ε = 2 % of the start–goal distance (docs/metrics.md)."""
 
 METRIC_NAMES = (
     "reached", "collided", "collision_time_s", "settling_time_s", "overshoot", "min_clearance_m",

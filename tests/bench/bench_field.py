@@ -3,7 +3,7 @@
     python tests/bench/bench_field.py [--sizes 256 512 1024] [--solvers gmg amg direct sor] [--sor-cap 400]
 
 Neumann solve time (eq. 1, tol 1e-10, flatness remedy off so only the solve is timed) on a
-cluttered room (the reference room of NOTES §6 at n x n cells) and on the fishbone maze preset
+cluttered room (the reference room of docs/reference-room.md at n x n cells) and on the fishbone maze preset
 (40-width dead ends) at about n x n cells, for each solver, with the ratio to red-black SOR with
 Young's optimal omega measured in the same run.  Above 256², SOR is run for ``--sor-cap`` sweeps
 only and its time is *extrapolated*: (measured time per sweep) x (sweeps it needs), where the

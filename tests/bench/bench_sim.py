@@ -5,7 +5,7 @@ Run on demand:  python tests/bench/bench_sim.py [--robots 4000] [--steps 2000]
 Measures, in the same run and on the same field and starts:
   1. the compiled batch kernel (hpfviz.simulate_batch, engine numba, parallel over robots), and
      the same kernel on one thread;
-  2. the vectorised numpy batch (engine numpy), the baseline of NOTES 1b;
+  2. the vectorised numpy batch (engine numpy), the baseline of docs/solvers.md;
   3. per-robot scipy solve_ivp (RK45, rtol 1e-6) for a few robots, counted in dt-steps of
      simulated time so the rates compare like for like;
 and prints robot-steps/s (wall and per CPU-second), ns of CPU per robot-step, the machine and

@@ -5,7 +5,7 @@ smooth orientation, but at about 1e-6 m/s: arriving would take ~8e6 s of simulat
 fixed-step sim only shows the start, and the path claim is checked with a stiff adaptive
 integrator (LSODA) on the simulator's own closed loop (``Context.deriv``) over the first 1e6 s.
 The practical set arrives at a useful speed without collision; with the paper's heading gain
-k_theta = 1 at 0.75 m/s the robot leaves the path and ends at an obstacle (NOTES section 4).
+k_theta = 1 at 0.75 m/s the robot leaves the path and ends at an obstacle (docs/controllers.md).
 """
 
 import numpy as np
@@ -51,7 +51,7 @@ def test_practical_set_arrives_without_collision(room):
 
 
 def test_practical_speed_with_the_papers_heading_gain_runs_into_an_obstacle(room):
-    """NOTES 4: at a practical speed with k_theta = 1 the robot leaves the path and ends at an
+    """docs/controllers.md: at a practical speed with k_theta = 1 the robot leaves the path and ends at an
     obstacle: it collides, or (where the guidance leads off the wall) stalls against it; the
     practical heading gain at the same speed arrives.  On the face-flux guidance k_theta = 1
     leaves the path by 1.6 m at a = 1.5 m/s^2 but still arrives; at a = 3 m/s^2 it collides."""
@@ -86,7 +86,7 @@ def test_papers_set_follows_the_kinematic_path(room, kinematic_path):
     pos = sol.y[:2].T
     travelled = np.hypot(*np.diff(pos, axis=0).T).sum()
     assert travelled > 1.5  # metres along the route, including its first bend
-    assert polyline_distance(pos, kinematic_path).max() < 2.5e-3  # within 2.5 mm (NOTES 4)
+    assert polyline_distance(pos, kinematic_path).max() < 2.5e-3  # within 2.5 mm (docs/controllers.md)
     aligned = sol.t > 20.0
     e = heading_error(sol.y[2], field.guidance(pos))
     # smooth orientation: the guidance direction jumps a little where the path crosses a cell face

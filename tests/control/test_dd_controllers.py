@@ -63,7 +63,7 @@ def test_kinematic_heading_decays_exponentially():
 
 
 def test_literal_sign_of_eq7_is_unstable():
-    """As printed, w = +(theta - arg) drives the heading away from the guidance (NOTES 4)."""
+    """As printed, w = +(theta - arg) drives the heading away from the guidance (docs/controllers.md)."""
 
     class Literal(DDKinematic):
         def command(self, state, ug):
@@ -104,7 +104,7 @@ def test_joint_law_matches_its_reduced_ode_and_is_model_independent():
 
 
 def test_eq13_equals_eq15_when_Kp_equals_Kd_k_theta():
-    """NOTES 4: (13) and (15) coincide at Kp = Kd k_theta, on the full road field too."""
+    """docs/controllers.md: (13) and (15) coincide at Kp = Kd k_theta, on the full road field too."""
     sc = load_scenario("paper-road")
     a = simulate(sc, "dd-linear", {"Kp": 2.0, "Kd": 2.0}, duration=6.0, dt=0.02)
     b = simulate(sc, "dd-direction", {"Kp": 2.0, "Kd": 2.0, "k_theta": 1.0}, duration=6.0, dt=0.02)

@@ -1,4 +1,4 @@
-"""The paper's differential-drive claims on the ``paper-road`` preset (Fig. 13-19, NOTES 4-5).
+"""The paper's differential-drive claims on the ``paper-road`` preset (Fig. 13-19, docs/controllers.md, docs/metrics.md).
 
 - dd-kinematic (eq. 10, sign fixed) converges to the centre line for any initial heading;
 - with the preset's same Kp < Kd, eq. 15 overshoots less than eq. 13, and eq. 16 less than 15;
@@ -67,7 +67,7 @@ def test_overshoot_ordering_13_over_15_over_16(runs):
 
 
 def test_the_ordering_of_13_and_15_flips_above_Kp_equal_Kd_k_theta(road):
-    """NOTES 4: (15) beats (13) only when Kp < Kd k_theta; above it (13) overshoots less.
+    """docs/controllers.md: (15) beats (13) only when Kp < Kd k_theta; above it (13) overshoots less.
     (K = 0.5 keeps the speed Kp K U / Kd = 0.75 m/s below Kd / k, inside the stable range.)"""
     common = {"Kp": 3.0, "Kd": 2.0, "K": 0.5}
     a = simulate(road, "dd-linear", common, duration=30.0, dt=DT, record_every=5)

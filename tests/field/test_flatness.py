@@ -1,4 +1,4 @@
-"""Exponential flatness (NOTES §1): measured in Field.stats and remedied on the maze preset."""
+"""Exponential flatness (docs/field.md): measured in Field.stats and remedied on the maze preset."""
 
 import numpy as np
 import pytest

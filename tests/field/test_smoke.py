@@ -13,7 +13,7 @@ def test_paper_room_solves_and_traces_to_goal():
     path = f.trace()
     assert np.linalg.norm(path[-1] - np.array(sc.goal)) <= f.goal_radius()
     length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
-    assert 19.5 < length < 20.7  # NOTES §6: kinematic path 20.0 m
+    assert 19.5 < length < 20.7  # docs/reference-room.md: kinematic path 20.0 m
     js = f.to_json()
     for k in ("grid", "free_cells", "unreachable_cells", "solver", "iterations", "residual", "solve_s",
               "flat_cells", "min_grad", "bc"):

@@ -1,5 +1,5 @@
 """The figure set: selection, skip-with-reason, files written, and the reference numbers of
-NOTES section 6 reproduced by the figures' own runs (quick horizons suffice for these)."""
+docs/reference-room.md reproduced by the figures' own runs (quick horizons suffice for these)."""
 
 from __future__ import annotations
 

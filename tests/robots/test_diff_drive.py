@@ -68,7 +68,7 @@ def test_equal_torques_drive_straight_with_exact_parabola(rk4):
 @pytest.mark.parametrize("inertia, sign", [("paper", -1.0), ("physical", 1.0)])
 def test_opposite_torques_spin_in_place(rk4, inertia, sign):
     """The printed B (paper) turns clockwise on a right-wheel torque, the physical model
-    counter-clockwise as eq. 9's kinematics do (NOTES section 4)."""
+    counter-clockwise as eq. 9's kinematics do (docs/controllers.md)."""
     p = DiffDriveParams(mass=2.0, wheel_radius=0.1, width=0.5, inertia=inertia)
     T = np.array([[0.2, -0.2]])
     alpha = (p.B() @ T[0])[1]

@@ -1,4 +1,4 @@
-"""The analytic road field (NOTES section 4, paper Fig. 13/20)."""
+"""The analytic road field (docs/controllers.md, paper Fig. 13/20)."""
 
 import math
 

@@ -1,8 +1,8 @@
-"""The paper's point-mass claims on the ``paper-room`` preset (Fig. 4-10; NOTES sections 2, 3, 6).
+"""The paper's point-mass claims on the ``paper-room`` preset (Fig. 4-10; docs/scaling.md, docs/controllers.md, docs/reference-room.md).
 
-Raw scaling, K = 2 m^2/s^2 (the suggested default, NOTES 2), from rest, RK4 dt = 0.01 s.  The
+Raw scaling, K = 2 m^2/s^2 (the suggested default, docs/scaling.md), from rest, RK4 dt = 0.01 s.  The
 claims are asserted as the issue states them; the independent re-implementation's numbers
-(NOTES 6, tolerances Ts +-3 %, collision time +-4 %, clearance +-0.01 m) are checked too, at
+(docs/reference-room.md, tolerances Ts +-3 %, collision time +-4 %, clearance +-0.01 m) are checked too, at
 K = 2 and at the reference K = 4.
 """
 
@@ -52,7 +52,7 @@ def test_kinematic_reference_path(runs):
 def test_small_damping_collides(runs):
     r = runs["lin0.2"]
     assert r.status == "collided" and r.metrics["collided"]
-    assert r.metrics["collision_time_s"] == pytest.approx(54.0, rel=0.04)  # NOTES 6 at K = 2
+    assert r.metrics["collision_time_s"] == pytest.approx(54.0, rel=0.04)  # docs/reference-room.md at K = 2
     assert r.events[-1]["kind"] == "collided" and r.metrics["min_clearance_m"] < 0
 
 
@@ -60,7 +60,7 @@ def test_larger_damping_avoids_walls_but_settles_slowly(runs):
     for k in ("lin1", "lin2.5"):
         assert runs[k].status == "reached" and runs[k].metrics["min_clearance_m"] > 0
     ts1, ts25 = runs["lin1"].metrics["settling_time_s"], runs["lin2.5"].metrics["settling_time_s"]
-    assert ts1 == pytest.approx(233.0, rel=0.03)  # NOTES 6 at K = 2
+    assert ts1 == pytest.approx(233.0, rel=0.03)  # docs/reference-room.md at K = 2
     assert ts25 > 1.5 * ts1  # more damping, slower still
 
 
@@ -73,7 +73,7 @@ def test_nadf_reaches_without_collision_and_is_over_5x_faster(runs):
 
 
 def test_reference_numbers_at_K4(runs):
-    """NOTES 6 reference table (K = 4): B = 0.2 collides at ~12.9 s, B = 1 settles in ~121 s,
+    """docs/reference-room.md reference table (K = 4): B = 0.2 collides at ~12.9 s, B = 1 settles in ~121 s,
     NADF 2.5 in ~23.2 s with 0.20 m clearance (ratio 5.2x)."""
     assert runs["lin0.2_K4"].status == "collided"
     assert runs["lin0.2_K4"].metrics["collision_time_s"] == pytest.approx(12.9, rel=0.04)
@@ -85,7 +85,7 @@ def test_reference_numbers_at_K4(runs):
 
 
 def test_nadf_is_passive(runs):
-    """E = K V + 1/2 |v|^2 never increases (NOTES 3).  The work form is exact up to integration
+    """E = K V + 1/2 |v|^2 never increases (docs/controllers.md).  The work form is exact up to integration
     error (and shrinks with dt); the sampled-V form differs from it by the field's
     discretisation at the singular start/goal cells (< 1 % of E(0))."""
     m = runs["nadf"].metrics

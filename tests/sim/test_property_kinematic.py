@@ -1,20 +1,18 @@
 """Property: kinematic HPF runs never collide, on random layouts (small grids, explicit seeds).
 
 The gradient flow of a harmonic potential cannot enter an obstacle: the Neumann (insulating)
-walls make the normal component of the guidance vanish there (NOTES 1).  Layouts are random
+walls make the normal component of the guidance vanish there (docs/field.md).  Layouts are random
 rectangles and disks in a 3 m x 3 m world on a 30 x 30 grid (h = 0.1 m); start and goal are
 random free points; layouts the scenario rejects (start/goal blocked or disconnected) are
 skipped.
 
-What holds, measured: the field sees rasterised obstacles, so they are inflated by the cell
+What holds: the field sees rasterised obstacles, so they are inflated by more than the cell
 half-diagonal h/sqrt(2) (the scenario's ``field.inflate``: every cell an exact shape touches is
-then blocked).  Neumann paths run *along* walls (NOTES 1); since the sim's ghost vectors point
-out of the walls (:func:`hpfviz.field.guidance.add_ghosts`) no step crosses into one: over 111
-random layouts x 13 starts x 2 scalings the worst clearance was +7.9 mm (before: grazing at
-sub-millimetre depths, up to 4.9 mm at inside corners).  The property asserted: every
-trajectory point strictly outside every obstacle's exact geometry.  Starts on the border ring are tested apart (``test_border_cells``,
-min clearance over 12 layouts 11.9 mm).  The last test shows the check failing for an
-under-damped law.
+then blocked).  Neumann paths run *along* walls (docs/field.md); the face-flux guidance has zero
+normal flux on every wall face, so the flow never crosses into a blocked cell, and a blocked cell
+is at least 0.04 h from the exact shape.  The property asserted: every trajectory point strictly
+outside every obstacle's exact geometry.  Starts on the border ring are tested apart
+(``test_border_cells``).  The last test shows the check failing for an under-damped law.
 """
 
 import numpy as np

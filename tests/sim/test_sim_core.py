@@ -193,7 +193,7 @@ def test_result_json(room):
 
 
 def test_nadf_with_phi_one_is_linear_damping_on_the_room(room):
-    """NOTES 3: replacing the unit step by 1 turns eq. 4 into eq. 3 - the whole closed loop agrees."""
+    """docs/controllers.md: replacing the unit step by 1 turns eq. 4 into eq. 3 - the whole closed loop agrees."""
     sc, field = room
     a = simulate(sc, "nadf", {"Bd": 0.7, "phi": "one"}, field=field, duration=20.0, dt=0.02, engine="python")
     b = simulate(sc, "linear-damping", {"B": 0.7}, field=field, duration=20.0, dt=0.02)

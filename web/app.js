@@ -52,7 +52,9 @@ async function openSession() {
   // ?viser=off: 2D editor only (slow machines); ?viser_host=NAME: load the scene from another host
   // name -- a different site gets its own renderer process, so a slow WebGL scene never stalls the editor
   const off = params.get("viser") === "off";
-  if (info.viser_port && !off) $("viser").src = `${location.protocol}//${params.get("viser_host") || location.hostname}:${info.viser_port}/`;
+  // the scene is served by the lab itself at /viser/TOKEN/ (the server checks the token)
+  const host = params.get("viser_host");
+  if (info.viser_path && !off) $("viser").src = host ? `${location.protocol}//${host}${location.port ? ":" + location.port : ""}${info.viser_path}` : info.viser_path;
   else $("viser").replaceWith(Object.assign(document.createElement("p"), { textContent: off ? "3D scene off (?viser=off)." : "3D scene disabled on this server." }));
   await loadScenario();
   listen();

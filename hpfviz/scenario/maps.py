@@ -326,10 +326,20 @@ def load_ros_map(
 
 
 def _read_grey(path: Path) -> np.ndarray:
+    """Grey values (rows, cols) in [0, 255] of an image, row 0 at the top.  The pixel count is
+    checked from the header against the grid-cell cap before anything is decoded (a small
+    compressed file can expand to gigabytes), and Pillow's own bomb guard is set to that cap."""
     from PIL import Image, UnidentifiedImageError
 
+    from .. import limits
+
+    Image.MAX_IMAGE_PIXELS = limits.MAX_CELLS  # Pillow refuses twice this outright, warns above it
     try:
         with Image.open(path) as im:
+            w, h = im.size
+            if w * h > limits.MAX_CELLS:
+                raise UserError(f"{path}: image is {w}x{h} = {w * h} pixels, over the cap of {limits.MAX_CELLS} "
+                                "grid cells (HPFVIZ_MAX_CELLS); downscale it")
             im.load()
             if im.mode in ("1", "L", "P", "I", "I;16", "F", "LA"):
                 a = np.asarray(im.convert("L") if im.mode in ("1", "P", "LA") else im, dtype=float)
@@ -338,7 +348,9 @@ def _read_grey(path: Path) -> np.ndarray:
                     a = a * (255.0 / top)
             else:
                 a = np.asarray(im.convert("RGB"), dtype=float).mean(axis=2)
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+    except UserError:
+        raise
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, Image.DecompressionBombError) as exc:
         raise UserError(f"{path}: cannot read image: {exc}") from None
     if a.ndim != 2 or min(a.shape) < 2:
         raise UserError(f"{path}: image must be at least 2x2 pixels, got {a.shape}")
@@ -387,6 +399,10 @@ def load_movingai_map(path: str | Path, strict: bool = False) -> Occupancy:
         if dims[key] < 2:
             raise UserError(f"{src}: {key} must be at least 2, got {dims[key]}")
     H, W = dims["height"], dims["width"]
+    from .. import limits
+
+    if H * W > limits.MAX_CELLS:
+        raise UserError(f"{src}: {W}x{H} = {W * H} cells, over the cap of {limits.MAX_CELLS} grid cells (HPFVIZ_MAX_CELLS)")
     rows = [ln.rstrip("\r\n") for ln in lines[i:]]
     while rows and not rows[-1].strip():
         rows.pop()

@@ -25,7 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .. import limits
 from ..field import geometry as geo
-from ..field.grid import Grid, disk_cells, rasterize
+from ..field.grid import Grid, disk_cells
 from .maps import MapRef  # real maps (ROS, MovingAI, images): issue 4
 
 Point = tuple[float, float]
@@ -251,8 +251,16 @@ class Scenario(_Model):
     def grid(self) -> Grid:
         return self.world.grid()
 
+    def raster_work(self) -> int:
+        """What rasterising the obstacles costs (see :func:`hpfviz.scenario.raster.raster_work`)."""
+        from .raster import raster_work
+
+        return raster_work(self.shapes(), self.grid(), inflate=self.field.inflate)
+
     def occupancy(self) -> np.ndarray:
         """Blocked cells ``(ny, nx)`` bool by the rule in :mod:`hpfviz.field.grid`, OR the map's."""
+        from .raster import rasterize  # the reference rule, in time linear in cells + edges
+
         blocked = rasterize(self.shapes(), self.grid(), inflate=self.field.inflate)
         if self.map is not None:
             from .maps import blocked_on_grid

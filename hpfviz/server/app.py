@@ -11,6 +11,7 @@ cause                                      status  example message
 =========================================  ======  =====================================
 malformed JSON, NaN, schema violation      422     ``body.world.resolution: ...``
 layout problem (goal in obstacle, ...)     422     ``goal: [5, 5] lies inside obstacles[0]``
+edit with a stale ``If-Match``             409     ``If-Match: the scenario is at revision 7, not 5``
 bad controller / parameter / cap           422     ``controller nadf: parameter Bd=...``
 body over ``max_upload_bytes``             413     ``request body exceeds 5242880 bytes``
 mutating request with a view-only token    403     ``this is a view-only link: ...``
@@ -34,7 +35,7 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..errors import UserError, format_validation_error
-from .sessions import CapacityError, ReadOnlySession, SessionManager, SessionNotFound
+from .sessions import CapacityError, ReadOnlySession, SessionManager, SessionNotFound, StaleRevision, etag
 from .settings import ServerSettings
 
 log = logging.getLogger("hpfviz.server")
@@ -143,21 +144,28 @@ def create_app(settings: ServerSettings | None = None, *, scene_factory: Callabl
     app.state.manager = manager
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_bytes)
 
+    scrub = manager.scrub  # error messages name an upload as the API shows it, never its folder
+
     @app.exception_handler(RequestValidationError)
     async def _on_request_validation(request: Request, exc: RequestValidationError):
-        return _error(422, _request_validation_message(exc), _safe_errors(exc.errors()))
+        return _error(422, scrub(_request_validation_message(exc)), _safe_errors(exc.errors(), scrub))
 
     @app.exception_handler(ValidationError)
     async def _on_validation(request: Request, exc: ValidationError):
-        return _error(422, format_validation_error(exc), _safe_errors(exc.errors()))
+        return _error(422, scrub(format_validation_error(exc)), _safe_errors(exc.errors(), scrub))
 
     @app.exception_handler(UserError)
     async def _on_user_error(request: Request, exc: UserError):
-        return _error(422, str(exc))
+        return _error(422, scrub(str(exc)))
 
     @app.exception_handler(StarletteHTTPException)
     async def _on_http(request: Request, exc: StarletteHTTPException):
-        return _error(exc.status_code, str(exc.detail))
+        return _error(exc.status_code, scrub(str(exc.detail)))
+
+    @app.exception_handler(StaleRevision)
+    async def _on_stale(request: Request, exc: StaleRevision):
+        body = {"detail": str(exc), "message": str(exc), "revision": exc.revision, "scenario": exc.scenario}
+        return JSONResponse(body, status_code=409, headers={"ETag": etag(exc.revision)})
 
     @app.exception_handler(SessionNotFound)
     async def _on_missing(request: Request, exc: SessionNotFound):
@@ -175,6 +183,9 @@ def create_app(settings: ServerSettings | None = None, *, scene_factory: Callabl
 
     for module in (meta, sessions, runs, files):
         app.include_router(module.router, prefix="/api")
+    from . import viserproxy
+
+    app.include_router(viserproxy.router)  # the sessions' 3D scenes, behind their tokens
 
     web = settings.web_dir
     if web.is_dir():
@@ -187,12 +198,14 @@ def create_app(settings: ServerSettings | None = None, *, scene_factory: Callabl
     return app
 
 
-def _safe_errors(errors) -> list:
+def _safe_errors(errors, scrub=lambda text: text) -> list:
     """pydantic error dicts without the raw ``ctx``/``input`` objects (not always JSON-able)."""
     out = []
     for e in errors:
         d = {k: v for k, v in e.items() if k in ("type", "loc", "msg")}
         d["loc"] = [str(p) for p in d.get("loc", ())]
+        if "msg" in d:
+            d["msg"] = scrub(str(d["msg"]))
         out.append(d)
     return out
 

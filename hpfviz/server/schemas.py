@@ -8,6 +8,8 @@ the API needs around them live here.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from contextvars import ContextVar
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
@@ -15,12 +17,22 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 from ..scenario import Scenario
 
 
-def _guard_map(data: Any) -> Any:
-    """Refuse a ``map`` naming a file the API may not read, before the map is read."""
-    if isinstance(data, dict) and isinstance(data.get("map"), dict) and "path" in data["map"]:
-        from .sessions import check_map_path
+#: How a request may name maps: the session's ``resolve_map`` (map name -> file), set per request
+#: by ``routes.map_scope``; None (e.g. creating a session): no map may be named.
+MAP_SCOPE: ContextVar[Callable[[str], str | None] | None] = ContextVar("hpfviz_map_scope", default=None)
 
-        check_map_path(data["map"]["path"])
+MAP_REFUSED = "map.path: only a map uploaded to this session (POST /api/sessions/{id}/map) may be used"
+
+
+def _guard_map(data: Any) -> Any:
+    """Replace a ``map.path`` (a name the API showed: ``N/file``) by the file it stands for, or
+    refuse it -- before the map is read.  Server paths are never accepted."""
+    if isinstance(data, dict) and isinstance(data.get("map"), dict) and "path" in data["map"]:
+        resolve = MAP_SCOPE.get()
+        real = resolve(str(data["map"]["path"])) if resolve is not None else None
+        if real is None:
+            raise ValueError(MAP_REFUSED)
+        data = {**data, "map": {**data["map"], "path": real}}
     return data
 
 
@@ -41,8 +53,12 @@ class SessionCreate(_Model):
 
 class SessionInfo(_Model):
     id: str
-    viser_url: str | None = Field(description="URL of this session's viser scene (None when viser is off).")
-    viser_port: int | None
+    viser_url: str | None = Field(description="URL of this session's viser scene, served by the lab behind a "
+                                  "token check (None when viser is off).")
+    viser_path: str | None = Field(None, description="The scene's path on the lab's own port: /viser/TOKEN/ "
+                                   "(the view-only token for the view link).")
+    viser_port: int | None = Field(description="Port of the session's viser server; it listens on loopback and "
+                                   "answers only the lab's token-checking proxy (browsers use viser_path).")
     share_path: str = Field(description="Relative link that opens this session: /?session=ID (the edit link; "
                             "for a view-only token, the view link).")
     view_path: str = Field(description="Relative view-only link: /?session=VIEW_TOKEN&mode=view. The token may read "

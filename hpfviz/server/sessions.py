@@ -18,7 +18,11 @@ Concurrency model
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import json
 import logging
+import os
+import re
 import secrets
 import shutil
 import socket
@@ -54,6 +58,18 @@ class CapacityError(Exception):
 
 class SessionNotFound(KeyError):
     pass
+
+
+class StaleRevision(Exception):
+    """An edit sent ``If-Match`` for a revision that is no longer the session's (HTTP 409); carries
+    the current revision and scenario (as the API shows it) so the client can merge and retry."""
+
+    def __init__(self, asked: str, revision: int, scenario: dict):
+        super().__init__(
+            f"If-Match: the scenario is at revision {revision}, not {asked} (someone else edited it); "
+            "reload it, reapply your change and send it again")
+        self.revision = revision
+        self.scenario = scenario
 
 
 class ReadOnlySession(Exception):
@@ -138,13 +154,13 @@ class Session:
         self.id = sid
         #: the read-only token of the share link's view-only variant (never reveals ``id``)
         self.view_id = secrets.token_urlsafe(9)
-        #: someone opened the view-only link: the shared viser scene's marker drags stop editing
-        #: (viser clients are anonymous, so a drag cannot be told to come from the owner)
-        self.viewed = False
         self.manager = manager
         self.settings: ServerSettings = manager.settings
         self.lock = threading.RLock()
         self.cond = threading.Condition(self.lock)
+        #: held while an edit reads, validates and swaps the scenario (edits are atomic and serial)
+        self._edit_lock = threading.Lock()
+        self._edit_heavy = False  # the edit holding ``_edit_lock`` is a heavy validation
         self.scenario = scenario
         # (scenario, its occupancy) once validate_scenario passed it: the solve of that very
         # scenario skips a second layout check and rasterisation (None: solve_field checks)
@@ -169,6 +185,14 @@ class Session:
         self.scene = None
         self.closed = False
         self._upload_dir: Path | None = None
+        #: the folder of this session's uploads is named by this random key, never by ``id``
+        self.upload_key = secrets.token_urlsafe(12)
+        self._uploads = 0
+        #: map names the API shows and accepts -> the files they stand for (uploads, the server's map)
+        self._maps: dict[str, Path] = {}
+        ref = getattr(scenario, "map", None)
+        if ref is not None:
+            self._maps[Path(ref.path).name] = Path(ref.path).resolve()
         self.created = self.last_seen = time.monotonic()
 
     # -- bookkeeping ------------------------------------------------------------------
@@ -181,14 +205,21 @@ class Session:
 
     def info(self, view: bool = False) -> dict[str, Any]:
         """The session as its owner sees it, or (``view``) as the view-only link shows it: then
-        ``id`` is the read-only token and the owner's id appears nowhere."""
+        ``id`` is the read-only token and the owner's id appears nowhere.
+
+        The scene is served by the lab itself at ``viser_path`` (a websocket proxy that checks
+        the token); ``viser_port`` is the session's viser server, which listens on loopback and
+        answers only that proxy."""
         port = self.viser_port
         host = self.settings.host
         shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+        token = self.view_id if view else self.id
         view_path = f"/?session={self.view_id}&mode=view"
+        viser_path = f"/viser/{token}/" if port else None
         return {
-            "id": self.view_id if view else self.id,
-            "viser_url": f"http://{shown}:{port}/" if port else None,
+            "id": token,
+            "viser_url": f"http://{shown}:{self.settings.port}{viser_path}" if port else None,
+            "viser_path": viser_path,
             "viser_port": port,
             "share_path": view_path if view else f"/?session={self.id}",
             "view_path": view_path,
@@ -215,7 +246,7 @@ class Session:
             cached = self._scenario_json
             if cached is not None and cached[0] is scenario and cached[1] == rev:
                 return rev, cached[2]
-        data = scenario.model_dump_json(by_alias=True).encode()
+        data = self.public_json(scenario)
         with self.lock:
             if self.scenario is scenario:
                 self._scenario_json = (scenario, rev, data)
@@ -242,61 +273,134 @@ class Session:
             self._preview_json[key] = (field, data)
         return data
 
+    # -- maps the API may name ------------------------------------------------------------
+    def map_name(self, path: str | Path) -> str:
+        """The name the API shows for the map file ``path`` (never a server path): ``N/file``
+        for the N-th upload of this session, the file name for the server's own map."""
+        real = Path(path).resolve()
+        with self.lock:
+            for name, p in self._maps.items():
+                if p == real:
+                    return name
+        return real.name
+
+    def resolve_map(self, name: str) -> str | None:
+        """The file a map name of an API body stands for, or None when this session may not read
+        it (only its own uploads and the map it started on are known)."""
+        with self.lock:
+            p = self._maps.get(str(name))
+        return None if p is None else str(p)
+
+    def public(self, scenario) -> Any:
+        """``scenario`` as the API shows it: a map's path replaced by its name (no validation,
+        so the file is not read again)."""
+        ref = getattr(scenario, "map", None)
+        if ref is None:
+            return scenario
+        return scenario.model_copy(update={"map": ref.model_copy(update={"path": self.map_name(ref.path)})})
+
+    def public_json(self, scenario) -> bytes:
+        return self.public(scenario).model_dump_json(by_alias=True).encode()
+
+    def new_upload_folder(self) -> tuple[Path, str]:
+        """A fresh folder for one upload request and the name prefix (``N/``) its files get."""
+        with self.lock:
+            if self.closed:
+                raise SessionNotFound(self.id)
+            if self._upload_dir is None:
+                self._upload_dir = self.manager.upload_root() / self.upload_key
+                self._upload_dir.mkdir(mode=0o700)
+            self._uploads += 1
+            n = self._uploads
+        folder = self._upload_dir / str(n)
+        folder.mkdir(mode=0o700)
+        return folder, f"{n}/"
+
+    def register_upload(self, name: str, path: Path) -> None:
+        with self.lock:
+            self._maps[name] = Path(path).resolve()
+
     # -- edits ------------------------------------------------------------------------
     def validate(self, candidate) -> np.ndarray:
         """Raise (pydantic ValidationError / UserError) unless ``candidate`` may replace the layout;
         returns its occupancy ``(ny, nx)`` bool (rasterised for the check, reused by the solve).
 
         A ``map`` may only name a file uploaded to this session (``POST .../map``) or the map
-        the session already uses: the API never reads other files of the server."""
+        the session started on: the API never reads other files of the server."""
         ref = getattr(candidate, "map", None)
         if ref is not None:
             path = Path(ref.path).resolve()
-            current = getattr(self.scenario, "map", None)
-            same = current is not None and Path(current.path).resolve() == path
-            uploaded = self._upload_dir is not None and path.is_relative_to(self._upload_dir.resolve())
-            if not (same or uploaded):
+            with self.lock:
+                known = path in self._maps.values()
+            if not known:
                 raise UserError("map.path: only a map uploaded to this session (POST /api/sessions/{id}/map) may be used")
         return validate_scenario(candidate, self.settings)
 
-    def upload_dir(self) -> Path:
-        """This session's private folder for uploaded maps (removed when the session closes)."""
-        with self.lock:
-            if self._upload_dir is None:
-                self._upload_dir = Path(tempfile.mkdtemp(prefix=f"hpfviz-{self.id}-"))
-                allow_map_path(self._upload_dir, directory=True)
-            return self._upload_dir
+    def edit(self, make: Callable[[Any], Any], if_match: str | None = None, hint=None) -> tuple[int, Any]:
+        """Atomic read-modify-write of the scenario: ``make(current)`` returns the candidate, which
+        is validated and swapped in while this session's edit lock is held, so concurrent edits
+        never lose each other.  ``if_match`` (an ``If-Match`` header): StaleRevision unless it
+        names the current revision.  Returns ``(revision, scenario)``.
 
-    def apply(self, candidate) -> int:
-        """Validate ``candidate`` and make it the session's scenario; returns the new revision.
-
-        On any validation error the exception propagates and the current layout is kept."""
-        blocked = self.validate(candidate)
-        with self.lock:
-            if self.closed:
-                raise SessionNotFound(self.id)
-            self.scenario = candidate
-            self._checked = (candidate, blocked)
-            self.revision += 1
-            rev = self.revision
+        Validations of one session run one at a time; a heavy one (a grid over ``HEAVY_CELLS``)
+        is refused with 429 while another heavy one runs, and every edit waits at most
+        ``EDIT_WAIT_S`` for its turn (429 after that).  ``hint``: the candidate, when the caller
+        has it already (it tells a heavy edit before the lock is taken)."""
+        heavy_hint = _heavy(hint if hint is not None else self.scenario, self.settings)
+        if not self._edit_lock.acquire(blocking=False):
+            if heavy_hint and self._edit_heavy:
+                raise CapacityError(
+                    "another large edit of this session is being validated (one at a time for grids over "
+                    f"{HEAVY_CELLS} cells); try again when it is answered")
+            if not self._edit_lock.acquire(timeout=EDIT_WAIT_S):
+                raise CapacityError(f"this session's edits are queued for more than {EDIT_WAIT_S:g} s; try again shortly")
+        try:
+            with self.lock:
+                if self.closed:
+                    raise SessionNotFound(self.id)
+                current, rev = self.scenario, self.revision
+            check_if_match(if_match, rev, lambda: json.loads(self.public_json(current)))
+            candidate = make(current)
+            heavy = _heavy(candidate, self.settings)
+            self._edit_heavy = heavy
+            with self.manager.heavy_slot(heavy):
+                blocked = self.validate(candidate)
+            with self.lock:
+                if self.closed:
+                    raise SessionNotFound(self.id)
+                self.scenario = candidate
+                self._checked = (candidate, blocked)
+                self.revision += 1
+                rev = self.revision
+        finally:
+            self._edit_heavy = False
+            self._edit_lock.release()
         self.cancel_runs()
         self.events.publish("scenario", revision=rev)
         self.request_solve()
-        return rev
+        return rev, candidate
+
+    def apply(self, candidate, if_match: str | None = None) -> int:
+        """Validate ``candidate`` and make it the session's scenario; returns the new revision.
+
+        On any validation error the exception propagates and the current layout is kept."""
+        return self.edit(lambda _current: candidate, if_match, hint=candidate)[0]
 
     def apply_patch(self, patch: dict) -> int:
         """Apply a partial edit ``{"start": [x, y]}``, ``{"goal": ...}``, ``{"obstacles": [...]}``
-        (what the scene's in-scene editing sends through ``on_edit``)."""
-        with self.lock:
-            data = self.scenario.model_dump()
-        data.update(patch)
-        return self.apply(type(self.scenario).model_validate(data))
+        (what the scene's in-scene editing sends through ``on_edit``) to the current scenario."""
+
+        def make(current):
+            data = current.model_dump()
+            data.update(patch)
+            return type(current).model_validate(data)
+
+        return self.edit(make)[0]
 
     def _on_scene_edit(self, patch: dict) -> None:
+        """An in-scene drag.  Only the session's edit token reaches viser's drag handlers (the
+        lab's websocket proxy drops drags and GUI writes of view-only connections)."""
         try:
-            if self.viewed:
-                raise UserError("editing in the 3D scene is off while this session is shared with a view-only "
-                                "link (anyone viewing could drag); edit in the page's editor")
             self.apply_patch(dict(patch))
         except Exception as exc:  # noqa: BLE001 - shown to the user, layout kept
             msg = engine.error_message(exc)
@@ -611,6 +715,9 @@ class SessionManager:
         self._sims: dict[str, int] = {}
         self._stop = threading.Event()
         self._reaper: threading.Thread | None = None
+        self._upload_root: Path | None = None
+        #: heavy validations (grids over HEAVY_CELLS) of all sessions at once: one per core
+        self._heavy = threading.BoundedSemaphore(max(1, min(4, os.cpu_count() or 1)))
 
     # -- sessions ---------------------------------------------------------------------
     def create(self, scenario, blocked: np.ndarray | None = None) -> Session:
@@ -622,9 +729,6 @@ class SessionManager:
                 raise CapacityError(
                     f"the server already has {len(self._sessions)} sessions (max_sessions = "
                     f"{self.settings.max_sessions}); close one or restart with a larger --max-sessions", 503)
-            ref = getattr(scenario, "map", None)
-            if ref is not None:  # the server's own scenario (CLI --scenario) may use its map
-                allow_map_path(ref.path)
             sid = secrets.token_urlsafe(9)
             session = Session(sid, scenario, self, blocked=blocked)
             self._sessions[sid] = session  # reserve the slot before the (slower) viser start
@@ -648,11 +752,12 @@ class SessionManager:
         return self.create(scenario, blocked=validate_scenario(scenario, self.settings))
 
     def _start_viser(self, session: Session) -> None:
-        import viser
+        """The session's viser server: on loopback, answering only the lab's proxy (viserproxy)."""
+        from .viserproxy import start_viser
 
         server = None
         for port in self._viser_ports():
-            server = viser.ViserServer(host=self.settings.host, port=port, verbose=False)
+            server = start_viser(port)
             if port == 0 or server.get_port() == port:
                 break
             server.stop()  # viser moved on to another port: not ours to take
@@ -687,7 +792,7 @@ class SessionManager:
         with self._lock:
             used = {s.viser_port for s in self._sessions.values() if s.viser is not None}
         for port in range(base, min(65536, base + self.settings.max_sessions)):
-            if port not in used and port_free(self.settings.host, port):
+            if port not in used and port_free("127.0.0.1", port):
                 yield port
 
     def get(self, sid: str) -> Session:
@@ -740,6 +845,35 @@ class SessionManager:
             except SessionNotFound:
                 pass
         return gone
+
+    def upload_root(self) -> Path:
+        """The one private temp folder holding every session's upload folder."""
+        with self._lock:
+            if self._upload_root is None:
+                self._upload_root = Path(tempfile.mkdtemp(prefix="hpfviz-uploads-"))
+            return self._upload_root
+
+    def scrub(self, text: str) -> str:
+        """``text`` with the server's upload folders cut out of any path in it (error messages
+        name an uploaded file as ``N/name``, as the API shows it)."""
+        root = self._upload_root
+        if root is None or not text:
+            return text
+        return re.sub(re.escape(str(root)) + r"/[A-Za-z0-9_-]+/", "", text).replace(str(root), "<uploads>")
+
+    @contextlib.contextmanager
+    def heavy_slot(self, heavy: bool):
+        """One of the server's heavy-validation slots for a heavy edit (429 when every slot
+        stays busy for ``EDIT_WAIT_S``); a light edit needs none."""
+        if not heavy:
+            yield
+            return
+        if not self._heavy.acquire(timeout=EDIT_WAIT_S):
+            raise CapacityError("the server is validating other large edits; try again shortly")
+        try:
+            yield
+        finally:
+            self._heavy.release()
 
     # -- simulation slots -------------------------------------------------------------
     def reserve_sims(self, session: Session, n: int) -> None:
@@ -794,29 +928,47 @@ class SessionManager:
         for s in sessions:
             s.close()
         self.executor.shutdown(wait=False, cancel_futures=True)
+        if self._upload_root is not None:
+            shutil.rmtree(self._upload_root, ignore_errors=True)
 
 
-# ------------------------------------------------------------------ map files the API may read
-_MAP_LOCK = threading.Lock()
-_MAP_DIRS: set[Path] = set()
-_MAP_FILES: set[Path] = set()
+# ------------------------------------------------------------------------------ edit limits
+#: A grid over this many cells makes an edit "heavy": one heavy validation per session at a time.
+HEAVY_CELLS = 256 * 256
+#: Longest wait [s] of an edit for its session's (or the server's) validation slot before 429.
+EDIT_WAIT_S = 10.0
 
 
-def allow_map_path(path: str | Path, directory: bool = False) -> None:
-    """Let API bodies name this map file (or any file under this directory)."""
-    p = Path(path).expanduser().resolve()
-    with _MAP_LOCK:
-        (_MAP_DIRS if directory else _MAP_FILES).add(p)
+def _heavy(scenario, settings: ServerSettings) -> bool:
+    try:
+        g = scenario.grid()
+    except Exception:  # noqa: BLE001 - validation reports it
+        return False
+    return g.nx * g.ny > HEAVY_CELLS
 
 
-def check_map_path(path: str) -> None:
-    """ValueError unless API bodies may name ``path`` (uploads, the server's own scenarios):
-    the map is read while the body is validated, so this runs before that."""
-    p = Path(str(path)).expanduser().resolve()
-    with _MAP_LOCK:
-        ok = p in _MAP_FILES or any(p.is_relative_to(d) for d in _MAP_DIRS)
-    if not ok:
-        raise ValueError("only a map uploaded to this session (POST /api/sessions/{id}/map) may be used")
+def parse_if_match(value: str | None) -> list[str] | None:
+    """The revisions an ``If-Match`` header names (``"5"``, ``W/"5"``, ``5``, lists); None for
+    absent or ``*`` (any revision)."""
+    if value is None or value.strip() in ("", "*"):
+        return None
+    out = []
+    for part in value.split(","):
+        tag = part.strip().removeprefix("W/").strip().strip('"')
+        out.append(tag)
+    return out
+
+
+def check_if_match(if_match: str | None, revision: int, current: Callable[[], dict]) -> None:
+    """StaleRevision unless ``if_match`` (an If-Match header) is absent or names ``revision``."""
+    tags = parse_if_match(if_match)
+    if tags is not None and str(revision) not in tags:
+        raise StaleRevision(if_match.strip(), revision, current())
+
+
+def etag(revision: int) -> str:
+    """The ETag of a scenario revision (the revision number, quoted)."""
+    return f'"{revision}"'
 
 
 def validate_scenario(scenario, settings: ServerSettings) -> np.ndarray:

@@ -339,7 +339,7 @@ def test_map_upload_ros_and_movingai(client, session):
     r = client.post(f"/api/sessions/{session}/map", files=files)
     assert r.status_code == 200, r.text
     sc = r.json()["scenario"]
-    assert sc["world"]["width"] == 10.0 and sc["map"]["path"].endswith("TenByTen.yaml")
+    assert sc["world"]["width"] == 10.0 and sc["map"]["path"] == "1/TenByTen.yaml"  # its upload name
     assert client.post(f"/api/sessions/{session}/solve").json()["field"]["grid"] == [10, 10]
     m = (MAPS / "random-32-32-20.map").read_bytes()
     r = client.post(f"/api/sessions/{session}/map", files=[("files", ("r.map", m))], data={"cell_size": "0.25"})
@@ -352,7 +352,7 @@ def test_broken_map_gets_422_and_keeps_the_layout(client, session):
     before = scenario_of(client, session)
     r = client.post(f"/api/sessions/{session}/map",
                     files=[("files", ("invalid_image.yaml", (MAPS / "invalid_image.yaml").read_bytes()))])
-    assert r.status_code == 422 and "invalid" in r.json()["message"]
+    assert r.status_code == 422 and "image" in r.json()["message"]  # its image was not uploaded with it
     r = client.post(f"/api/sessions/{session}/map", files=[("files", ("x.map", b"type octile\nheight 2\nwidth 9\nmap\n..\n"))])
     assert r.status_code == 422
     r = client.post(f"/api/sessions/{session}/map", files=[("files", ("notes.txt", b"hello"))])

@@ -18,9 +18,10 @@ def test_each_session_has_its_own_viser_server_and_it_stops():
         a = c.post("/api/sessions", json={"scenario": SMALL}).json()
         b = c.post("/api/sessions", json={"scenario": SMALL}).json()
         assert a["viser_port"] and b["viser_port"] and a["viser_port"] != b["viser_port"]
-        assert a["viser_url"] == f"http://127.0.0.1:{a['viser_port']}/"
-        page = httpx.get(a["viser_url"], timeout=10)
+        assert a["viser_path"] == f"/viser/{a['id']}/" and a["viser_url"].endswith(a["viser_path"])
+        page = c.get(a["viser_path"])  # served by the lab, behind the session's token
         assert page.status_code == 200 and "<html" in page.text.lower()
+        assert httpx.get(f"http://127.0.0.1:{a['viser_port']}/", timeout=10).status_code == 403
         assert c.post(f"/api/sessions/{a['id']}/solve").status_code == 200
         session = c.app.state.manager.get(a["id"])
         assert type(session.scene).__name__ == "LabScene"

@@ -61,16 +61,14 @@ def test_view_token_reads_but_cannot_change_the_session():
         assert c.get(f"/api/sessions/{view}/scenario").status_code == 404
 
 
-def test_scene_drags_stop_editing_once_the_view_link_is_used():
+def test_owner_scene_drags_keep_editing_after_the_view_link_is_used():
+    """View-only connections never reach viser's drag handlers (the lab's proxy drops them:
+    test_scene_access.py), so sharing the view link does not switch the owner's drags off."""
     with make_client() as c:
         owner = c.post("/api/sessions", json={"scenario": SMALL}).json()
         sid = owner["id"]
         session = c.app.state.manager.get(sid)
-        session._on_scene_edit({"goal": [3.1, 3.5]})  # before sharing: an in-scene drag edits
-        assert c.get(f"/api/sessions/{sid}/scenario").json()["goal"] == [3.1, 3.5]
         view = owner["view_path"].split("session=")[1].split("&")[0]
         assert c.get(f"/api/sessions/{view}/scenario").status_code == 200
-        session._on_scene_edit({"goal": [3.3, 3.3]})  # anyone viewing could drag: refused, layout kept
+        session._on_scene_edit({"goal": [3.1, 3.5]})
         assert c.get(f"/api/sessions/{sid}/scenario").json()["goal"] == [3.1, 3.5]
-        messages = [call[1] for call in c.scenes[-1].calls if call[0] == "set_message"]
-        assert messages and "view-only" in messages[-1][0] and messages[-1][1] == "error"

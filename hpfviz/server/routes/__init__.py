@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from fastapi import Request
 
-from ..sessions import ReadOnlySession, Session, SessionManager
+from ..sessions import ReadOnlySession, Session, SessionManager, SessionNotFound
 
 #: Methods a view-only token may use: reading never changes a session.
 READ_METHODS = ("GET", "HEAD")
@@ -20,10 +20,8 @@ def session_of(request: Request, sid: str) -> Session:
     unknown one, 403 :class:`ReadOnlySession` for a view-only token on a mutating request);
     marks it as used."""
     session, read_only = manager_of(request).resolve(sid)
-    if read_only:
-        if request.method not in READ_METHODS:
-            raise ReadOnlySession()
-        session.viewed = True
+    if read_only and request.method not in READ_METHODS:
+        raise ReadOnlySession()
     return session
 
 
@@ -37,3 +35,25 @@ def refuse_view_writes(request: Request) -> None:
     sid = request.path_params.get("sid")
     if sid is not None and request.method not in READ_METHODS:
         session_of(request, sid)
+
+
+async def map_scope(request: Request) -> None:
+    """Router dependency (async, so it runs in the request's own context before the body is
+    validated): a ``map.path`` in the body names a map of the session ``{sid}`` -- its uploads
+    and the map it started on, by the names the API shows -- and nothing else."""
+    from ..schemas import MAP_SCOPE
+
+    sid = request.path_params.get("sid")
+    resolve = None
+    if sid is not None:
+        try:
+            session, read_only = manager_of(request).resolve(sid)
+        except SessionNotFound:
+            session, read_only = None, True
+        if session is not None and not read_only:
+            resolve = session.resolve_map
+    MAP_SCOPE.set(resolve)
+
+
+def if_match(request: Request) -> str | None:
+    return request.headers.get("if-match")

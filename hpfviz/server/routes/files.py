@@ -4,6 +4,7 @@ PNG/PGM; the importers of :mod:`hpfviz.scenario.maps`)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Annotated
 
@@ -15,10 +16,12 @@ from starlette.concurrency import run_in_threadpool
 from ... import export as export_
 from ...errors import UserError
 from ..schemas import EditResult
-from . import refuse_view_writes, session_of
+from . import if_match as if_match_header
+from . import map_scope, refuse_view_writes, session_of
 from .runs import _attachment, trajectory
+from .sessions import edit_reply
 
-router = APIRouter(tags=["files"], dependencies=[Depends(refuse_view_writes)])
+router = APIRouter(tags=["files"], dependencies=[Depends(refuse_view_writes), Depends(map_scope)])
 
 EXPORTS = ("scenario", "field", "metrics", "trajectory", "gif")
 
@@ -41,7 +44,7 @@ def export(
     name = scenario.name or "scenario"
     results = [r.result for r in runs if r.result is not None]
     if what == "scenario":
-        return Response(export_.scenario_text(scenario), media_type="application/json",
+        return Response(export_.scenario_text(s.public(scenario)), media_type="application/json",
                         headers=_attachment(f"{name}.json"))
     if what == "field":
         _, field = s.current_field(timeout=60.0)
@@ -101,6 +104,64 @@ def _auto_start_goal(occ) -> tuple[tuple[float, float], tuple[float, float]]:
     return (float(s[0]), float(s[1])), (float(g[0]), float(g[1]))
 
 
+#: Files in one map upload (a ROS YAML and its image need two).
+MAX_UPLOAD_FILES = 4
+#: Longest name [characters] an uploaded file keeps (longer ones are cut, keeping the suffix).
+MAX_FILENAME_CHARS = 100
+#: The one answer to a ROS YAML whose ``image`` is not a file of the same upload.
+IMAGE_REFUSED = ("map: the YAML's image must name an image file uploaded in the same request "
+                 "(send the YAML and its image together)")
+
+
+def safe_filename(raw: str | None, index: int) -> str:
+    """A safe base name for an uploaded file: the last path component, characters other than
+    letters, digits, ``.``, ``_``, ``-`` replaced by ``_``, no leading dot, at most
+    ``MAX_FILENAME_CHARS`` (the suffix kept); ``file<index>`` when nothing is left."""
+    name = str(raw or "").replace("\\", "/").split("/")[-1]
+    name = "".join(c if (c.isascii() and (c.isalnum() or c in "._-")) else "_" for c in name).lstrip(".")
+    if not name.strip("._-"):
+        name = f"file{index}"
+    if len(name) > MAX_FILENAME_CHARS:
+        stem, dot, suffix = name.rpartition(".")
+        suffix = f".{suffix}" if dot and 0 < len(suffix) <= 10 else ""
+        name = name[: MAX_FILENAME_CHARS - len(suffix)] + suffix
+    return name
+
+
+def _check_ros_image(yaml_path: Path, names: set[str]) -> None:
+    """The YAML's ``image`` must be one of the files of this upload (by its base name); the map
+    reader then takes it from the upload folder and nothing else is ever read."""
+    import yaml
+
+    try:
+        meta = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError, OSError):
+        return  # the map reader reports the broken YAML
+    image = meta.get("image") if isinstance(meta, dict) else None
+    if not isinstance(image, str):
+        return  # the map reader reports the missing / bad key
+    text = image.replace("\\", "/")
+    parts = [p for p in text.split("/") if p]
+    plain = not text.startswith("/") and ".." not in parts and "\x00" not in text
+    if not (plain and len(parts) == 1 and parts[0] in names):
+        raise UserError(IMAGE_REFUSED)
+
+
+def _check_image_size(path: Path, cap: int, shown: str) -> None:
+    """413 when the image's header says it has more pixels than the grid-cell cap (before any
+    pixel is decoded: a small file can expand to gigabytes)."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as im:
+            w, h = im.size
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, Image.DecompressionBombError):
+        return  # not an image, or broken: the map reader reports it
+    if w * h > cap:
+        raise HTTPException(413, f"map: image {shown} is {w}x{h} = {w * h} pixels, over this server's cap of "
+                                 f"{cap} grid cells (max_cells); downscale it")
+
+
 @router.post("/sessions/{sid}/map", response_model=EditResult)
 async def upload_map(
     request: Request, sid: str,
@@ -111,31 +172,53 @@ async def upload_map(
     cell_size: Annotated[float | None, Form(gt=0, description="Cell size [m] of a MovingAI / image map (default 1 / 0.05).")] = None,
 ):
     """Import a map as the session's scenario (``map`` reference + world of the map's extent).
-    A broken file gets 422 naming the file and the problem; the current layout is kept."""
+    A broken file gets 422 naming the file and the problem; the current layout is kept.  The
+    files are kept in a folder of this session only; the API names the map ``N/file``.
+    Honours ``If-Match`` like every edit."""
     s = session_of(request, sid)
     from ...scenario import maps
+    from ..sessions import check_if_match
 
-    folder = s.upload_dir() / f"map{s.revision + 1}"
-    folder.mkdir(parents=True, exist_ok=True)
+    if_match = if_match_header(request)
+    with s.lock:
+        rev_now = s.revision
+    check_if_match(if_match, rev_now, lambda: json.loads(s.public_json(s.scenario)))  # fail before writing
+    if not files:
+        raise UserError("files: no file uploaded")
+    if len(files) > MAX_UPLOAD_FILES:
+        raise UserError(f"files: at most {MAX_UPLOAD_FILES} files per map upload, got {len(files)}")
+    names = [safe_filename(up.filename, i) for i, up in enumerate(files)]
+    if len(set(names)) != len(names):
+        raise UserError(f"files: two uploaded files have the same name ({', '.join(names)})")
+    folder, prefix = s.new_upload_folder()
     saved = []
-    for up in files:
-        name = Path(up.filename or "map").name or "map"
+    for name, up in zip(names, files):
         data = await up.read()
-        (folder / name).write_bytes(data)
-        saved.append(folder / name)
+        path = folder / name
+        path.write_bytes(data)
+        saved.append(path)
     rank = {".yaml": 0, ".yml": 0, ".map": 1}
     main = min(saved, key=lambda p: rank.get(p.suffix.lower(), 2))
     if main.suffix.lower() not in maps.MAP_SUFFIXES:
         raise UserError(f"map: {main.name} is not a map file (accepted: {', '.join(maps.MAP_SUFFIXES)})")
+    cap = s.settings.max_cells
+    for p in saved:
+        if p.suffix.lower() in maps.IMAGE_SUFFIXES:
+            _check_image_size(p, cap, prefix + p.name)
     options = {}
     kind = {".yaml": "ros", ".yml": "ros", ".map": "movingai"}.get(main.suffix.lower(), "image")
     if kind in ("movingai", "image"):
         options["cell_size"] = cell_size or (1.0 if kind == "movingai" else 0.05)
     if kind == "ros":
+        _check_ros_image(main, set(names))
         options["find_image_beside"] = True
+    s.register_upload(prefix + main.name, main)
 
     def build():
         occ = maps.load_map(main, **options)
+        if occ.nx * occ.ny > cap:
+            raise HTTPException(413, f"map: {prefix + main.name} has {occ.nx}x{occ.ny} = {occ.nx * occ.ny} cells, "
+                                     f"over this server's cap of {cap} (max_cells)")
         res = resolution
         if res is None:
             res = occ.resolution
@@ -145,8 +228,8 @@ async def upload_map(
         if p_start is None or p_goal is None:
             auto_s, auto_g = _auto_start_goal(occ)
             p_start, p_goal = p_start or auto_s, p_goal or auto_g
-        sc = maps.scenario_from_map(main, p_start, p_goal, resolution=res, **options)
-        return sc, s.apply(sc)
+        sc = maps.scenario_from_map(main, p_start, p_goal, resolution=res, name=Path(main.name).stem, **options)
+        return s.edit(lambda _current: sc, if_match, hint=sc)
 
-    scenario, rev = await run_in_threadpool(build)
-    return {"revision": rev, "scenario": scenario}
+    rev, scenario = await run_in_threadpool(build)
+    return edit_reply(s, rev, scenario)

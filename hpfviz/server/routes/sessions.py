@@ -7,7 +7,7 @@ import asyncio
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Depends, HTTPException, Query, Request, Response
+from fastapi import APIRouter, Body, Depends, Header, HTTPException, Query, Request, Response
 from fastapi.responses import StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
@@ -16,9 +16,13 @@ from ...scenario import Obstacle, Scenario, load_scenario, preset_names
 from .. import engine
 from ..events import CLOSED
 from ..schemas import ApiScenario, EditResult, SessionCreate, SessionInfo, SolveResult
-from . import is_view_token, manager_of, refuse_view_writes, session_of
+from ..sessions import etag
+from . import is_view_token, manager_of, map_scope, refuse_view_writes, session_of
 
-router = APIRouter(tags=["sessions"], dependencies=[Depends(refuse_view_writes)])
+router = APIRouter(tags=["sessions"], dependencies=[Depends(refuse_view_writes), Depends(map_scope)])
+
+#: ``If-Match: "REV"`` on an edit: applied only if the scenario is still at revision REV (else 409).
+IfMatch = Annotated[str | None, Header(alias="If-Match", description="The ETag (revision) the edit was made on; a stale one gets 409 with the current revision and scenario.")]
 
 
 @router.post("/sessions", response_model=SessionInfo, status_code=201)
@@ -55,29 +59,42 @@ def delete_session(request: Request, sid: str):
 # ------------------------------------------------------------------------------ scenario
 @router.get("/sessions/{sid}/scenario", response_model=Scenario)
 async def get_scenario(request: Request, sid: str):
-    """The session's scenario, exactly as a scenario file (header ``X-Revision``)."""
+    """The session's scenario, exactly as a scenario file (headers ``ETag`` and ``X-Revision``:
+    the revision; send it back as ``If-Match`` on an edit).  A map shows as its upload name."""
     rev, data = session_of(request, sid).scenario_json()  # encoded once per revision
-    return Response(data, media_type="application/json", headers={"X-Revision": str(rev)})
+    return Response(data, media_type="application/json", headers={"ETag": etag(rev), "X-Revision": str(rev)})
+
+
+def edit_reply(s, rev: int, scenario, status_code: int = 200) -> Response:
+    """The reply to an accepted edit (:class:`EditResult`, map shown by name) with its ETag."""
+    body = b'{"revision":%d,"scenario":%s}' % (rev, s.public_json(scenario))
+    return Response(body, status_code=status_code, media_type="application/json",
+                    headers={"ETag": etag(rev), "X-Revision": str(rev)})
 
 
 @router.put("/sessions/{sid}/scenario", response_model=EditResult)
-def put_scenario(request: Request, sid: str, scenario: ApiScenario):
+def put_scenario(request: Request, sid: str, scenario: ApiScenario, if_match: IfMatch = None):
     """Replace the scenario.  It is validated first (schema, caps, start/goal free and
     connected); on any error the reply is 422 naming the problem and the layout is kept."""
     s = session_of(request, sid)
-    rev = s.apply(scenario)
-    return {"revision": rev, "scenario": scenario}
+    rev, sc = s.edit(lambda _current: scenario, if_match, hint=scenario)
+    return edit_reply(s, rev, sc)
 
 
-def _edit_obstacles(request: Request, sid: str, edit) -> dict:
+def _edit_obstacles(request: Request, sid: str, edit, if_match: str | None, status_code: int = 200) -> Response:
+    """Apply ``edit(obstacles)`` to the session's current obstacles, atomically (the read, the
+    check and the swap happen under the session's edit lock: parallel edits never lose one)."""
     s = session_of(request, sid)
-    with s.lock:
-        data = s.scenario.model_dump()
-    obstacles = list(data["obstacles"])
-    edit(obstacles)
-    data["obstacles"] = obstacles
-    candidate = Scenario.model_validate(data)
-    return {"revision": s.apply(candidate), "scenario": candidate}
+
+    def make(current):
+        data = current.model_dump()
+        obstacles = list(data["obstacles"])
+        edit(obstacles)
+        data["obstacles"] = obstacles
+        return Scenario.model_validate(data)
+
+    rev, sc = s.edit(make, if_match)
+    return edit_reply(s, rev, sc, status_code)
 
 
 def _check_index(obstacles: list, index: int) -> None:
@@ -86,26 +103,27 @@ def _check_index(obstacles: list, index: int) -> None:
 
 
 @router.post("/sessions/{sid}/obstacles", response_model=EditResult, status_code=201)
-def add_obstacle(request: Request, sid: str, obstacle: Annotated[Obstacle, Body()]):
+def add_obstacle(request: Request, sid: str, obstacle: Annotated[Obstacle, Body()], if_match: IfMatch = None):
     """Append an obstacle (``kind`` rect / circle / polygon)."""
-    return _edit_obstacles(request, sid, lambda obs: obs.append(obstacle.model_dump()))
+    return _edit_obstacles(request, sid, lambda obs: obs.append(obstacle.model_dump()), if_match, 201)
 
 
 @router.put("/sessions/{sid}/obstacles/{index}", response_model=EditResult)
-def update_obstacle(request: Request, sid: str, index: int, obstacle: Annotated[Obstacle, Body()]):
+def update_obstacle(request: Request, sid: str, index: int, obstacle: Annotated[Obstacle, Body()],
+                    if_match: IfMatch = None):
     """Replace obstacle ``index`` (move, resize, change its kind)."""
     def edit(obs):
         _check_index(obs, index)
         obs[index] = obstacle.model_dump()
-    return _edit_obstacles(request, sid, edit)
+    return _edit_obstacles(request, sid, edit, if_match)
 
 
 @router.delete("/sessions/{sid}/obstacles/{index}", response_model=EditResult)
-def delete_obstacle(request: Request, sid: str, index: int):
+def delete_obstacle(request: Request, sid: str, index: int, if_match: IfMatch = None):
     def edit(obs):
         _check_index(obs, index)
         del obs[index]
-    return _edit_obstacles(request, sid, edit)
+    return _edit_obstacles(request, sid, edit, if_match)
 
 
 # --------------------------------------------------------------------------------- field

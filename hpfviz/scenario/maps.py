@@ -350,7 +350,10 @@ def _read_grey(path: Path) -> np.ndarray:
                 a = np.asarray(im.convert("RGB"), dtype=float).mean(axis=2)
     except UserError:
         raise
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, Image.DecompressionBombError) as exc:
+    except Image.DecompressionBombError:
+        raise UserError(f"{path}: image has more pixels than the cap of {limits.MAX_CELLS} grid cells "
+                        "(HPFVIZ_MAX_CELLS); downscale it") from None
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         raise UserError(f"{path}: cannot read image: {exc}") from None
     if a.ndim != 2 or min(a.shape) < 2:
         raise UserError(f"{path}: image must be at least 2x2 pixels, got {a.shape}")

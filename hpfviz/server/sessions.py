@@ -937,6 +937,11 @@ class SessionManager:
 HEAVY_CELLS = 256 * 256
 #: Longest wait [s] of an edit for its session's (or the server's) validation slot before 429.
 EDIT_WAIT_S = 10.0
+#: CPU budget of one edit's rasterisation: cells plus rows/columns crossed by polygon edges
+#: (``Scenario.raster_work``); about a second of one core at the budget.
+RASTER_BUDGET = 12_000_000
+#: Polygon vertices of one scenario in the lab (the start/goal containment test walks them all).
+MAX_POLYGON_VERTICES = 20_000
 
 
 def _heavy(scenario, settings: ServerSettings) -> bool:
@@ -982,6 +987,15 @@ def validate_scenario(scenario, settings: ServerSettings) -> np.ndarray:
             f"world: grid {grid.nx}x{grid.ny} = {grid.nx * grid.ny} cells exceeds this server's cap of "
             f"{settings.max_cells} cells (raise world.resolution)"
         )
+    vertices = sum(len(o.points) for o in scenario.obstacles if o.kind == "polygon")
+    if vertices > MAX_POLYGON_VERTICES:
+        raise UserError(f"obstacles: {vertices} polygon vertices in total, over this server's cap of "
+                        f"{MAX_POLYGON_VERTICES} per scenario")
+    work = scenario.raster_work()
+    if work > RASTER_BUDGET:
+        from ..scenario.raster import work_budget_message
+
+        raise UserError(work_budget_message(work, RASTER_BUDGET, grid))
     blocked = scenario.occupancy()
     scenario.check_layout(blocked=blocked)
     return blocked

@@ -16,8 +16,6 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from hpfviz.server.viserproxy import allowed
-
 from .conftest import SMALL
 
 PROTO = ["viser-v1.1.1"]
@@ -131,6 +129,8 @@ def test_the_sessions_viser_server_answers_only_the_proxy(lab):
     ("NoSuchMessage", False, False),
 ])
 def test_message_filter(kind, view_ok, edit_ok):
+    from hpfviz.server.viserproxy import allowed
+
     data = msgspec.msgpack.encode({"type": kind, "uuid": "x", "updates": {"value": 1}})
     assert allowed(data, read_only=True) is view_ok
     assert allowed(data, read_only=False) is edit_ok

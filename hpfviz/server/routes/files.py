@@ -155,7 +155,10 @@ def _check_image_size(path: Path, cap: int, shown: str) -> None:
     try:
         with Image.open(path) as im:
             w, h = im.size
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, Image.DecompressionBombError):
+    except Image.DecompressionBombError:  # Pillow's own guard (maps sets it to the cell cap) fired first
+        raise HTTPException(413, f"map: image {shown} has more pixels than this server's cap of {cap} grid "
+                                 "cells (max_cells); downscale it") from None
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError):
         return  # not an image, or broken: the map reader reports it
     if w * h > cap:
         raise HTTPException(413, f"map: image {shown} is {w}x{h} = {w * h} pixels, over this server's cap of "

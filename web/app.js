@@ -36,9 +36,17 @@ function setStatus(part, text) { status[part] = text; $("status").textContent = 
 
 // ---------------------------------------------------------------------------- session
 async function openSession() {
-  let sid = params.get("session") || sessionStorage.getItem("hpfviz-session");
+  const linked = params.get("session");
+  const sid = linked || sessionStorage.getItem("hpfviz-session");
   let info = null;
-  if (sid) { try { info = await api("GET", `/sessions/${sid}`); } catch (_) { info = null; } }
+  if (sid) {
+    try { info = await api("GET", `/sessions/${sid}`); }
+    catch (err) {
+      if (err.status !== 404) throw err;
+      if (sessionStorage.getItem("hpfviz-session") === sid) sessionStorage.removeItem("hpfviz-session");
+      if (linked) { sessionGone(); return false; }   // a stale link: say so, never open another session silently
+    }
+  }
   if (!info) info = await api("POST", "/sessions", {});
   state.sid = info.id;
   sessionStorage.setItem("hpfviz-session", info.id);
@@ -60,6 +68,20 @@ async function openSession() {
   listen();
   refreshField();
   refreshRuns();
+  return true;
+}
+
+// the link names a session the server does not have (closed, idle too long, server restarted)
+function sessionGone() {
+  const text = $("error-text");
+  text.textContent = "This session is gone: it was closed, sat unused for too long, or the server restarted. ";
+  const link = Object.assign(document.createElement("a"), { href: "/", textContent: "Start a new session" });
+  link.id = "new-session";
+  text.append(link);
+  $("error").hidden = false;
+  $("status").textContent = "no session";
+  $("viser").replaceWith(Object.assign(document.createElement("p"), { textContent: "No session, no 3D scene." }));
+  setViewOnly();
 }
 
 async function loadScenario() {
@@ -327,7 +349,7 @@ if (viewOnly) setViewOnly();
     $("preset").add(new Option("—", ""));
     for (const p of presets) $("preset").add(new Option(p.name, p.name));
     await loadControllers();
-    await openSession();
+    if (!(await openSession())) return;
     // show which preset the session opened on (the select is the "load a preset" control too)
     const name = state.scenario && state.scenario.name;
     if (name && [...$("preset").options].some((o) => o.value === name)) $("preset").value = name;

@@ -6,8 +6,9 @@ from __future__ import annotations
 
 def register(sub) -> None:
     p = sub.add_parser("serve", help="start the live lab in the browser (FastAPI + viser)", description=__doc__)
-    p.add_argument("--host", default="127.0.0.1", help="bind address of the page, the API and every viser scene "
-                   "(default 127.0.0.1; 0.0.0.0 opens the lab to the network)")
+    p.add_argument("--host", default="127.0.0.1", help="bind address of the page, the API and the 3D scenes it "
+                   "serves (default 127.0.0.1; 0.0.0.0 opens the lab to the network; the sessions' viser servers "
+                   "always listen on 127.0.0.1, behind the lab's token check)")
     p.add_argument("--port", type=int, default=8000, help="port of the page and the API (default 8000)")
     p.add_argument("--viser-port", type=int, default=0, metavar="N",
                    help="first port of the sessions' viser scenes: N, N+1, ... (default 0: ports chosen by the OS)")
@@ -51,8 +52,8 @@ def run(args) -> int:
     validate_scenario(scenario, settings)
     if not port_free(settings.host, settings.port):
         raise UserError(f"port {settings.port} on {settings.host} is already in use; choose another with --port")
-    if settings.viser_port and not port_free(settings.host, settings.viser_port):
-        raise UserError(f"viser port {settings.viser_port} on {settings.host} is already in use; "
+    if settings.viser_port and not port_free("127.0.0.1", settings.viser_port):
+        raise UserError(f"viser port {settings.viser_port} on 127.0.0.1 is already in use; "
                         "choose another with --viser-port (or 0 for OS-chosen ports)")
 
     import uvicorn
@@ -65,7 +66,15 @@ def run(args) -> int:
           flush=True)
     config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=args.log_level,
                             timeout_graceful_shutdown=3)
-    server = uvicorn.Server(config)
+
+    class LabServer(uvicorn.Server):
+        def handle_exit(self, sig, frame) -> None:
+            # uvicorn waits for open requests before the lifespan's shutdown runs: end the pages'
+            # event streams (they never end by themselves) so none has to be cancelled
+            app.state.manager.end_streams()
+            super().handle_exit(sig, frame)
+
+    server = LabServer(config)
     try:
         server.run()  # Ctrl-C: uvicorn shuts down gracefully (the lifespan stops every viser server)
     except KeyboardInterrupt:

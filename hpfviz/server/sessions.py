@@ -21,6 +21,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import math
 import os
 import re
 import secrets
@@ -529,6 +530,7 @@ class Session:
             raise UserError(f"controllers: at most {s.max_controllers_per_run} per comparison")
         if request.duration is not None and request.duration > s.max_run_duration_s:
             raise UserError(f"duration: {request.duration:g} s exceeds this server's cap of {s.max_run_duration_s:g} s")
+        check_run_timing(request, s)
         specs = [engine.check_controller(c.controller, c.params) for c in request.controllers]
         if field is None:
             _, field = self.current_field()
@@ -918,6 +920,11 @@ class SessionManager:
         self._reaper = threading.Thread(target=loop, name="hpfviz-reaper", daemon=True)
         self._reaper.start()
 
+    def end_streams(self) -> None:
+        """End every session's event streams (each gets a ``closed`` event): the server stops."""
+        for s in self.list():
+            s.events.close()
+
     def shutdown(self) -> None:
         """Cancel every run, stop every viser server, free the ports."""
         self._stop.set()
@@ -950,6 +957,24 @@ def _heavy(scenario, settings: ServerSettings) -> bool:
     except Exception:  # noqa: BLE001 - validation reports it
         return False
     return g.nx * g.ny > HEAVY_CELLS
+
+
+def check_run_timing(request, settings: ServerSettings) -> None:
+    """UserError (422) naming the field and the cap when a run's ``duration`` / ``dt`` exceed the
+    simulator's caps (MAX_STEPS steps): refused up front, not accepted and failed later."""
+    from .. import limits, sim
+
+    if request.duration is not None and request.duration > settings.max_run_duration_s:
+        raise UserError(f"duration: {request.duration:g} s exceeds this server's cap of {settings.max_run_duration_s:g} s")
+    duration = engine.default_duration(request.duration, settings.max_run_duration_s)
+    dt = sim.DEFAULT_DT_S if request.dt is None else request.dt
+    if dt > duration:
+        raise UserError(f"dt: {dt:g} s is longer than the duration {duration:g} s")
+    steps = math.ceil(duration / dt - 1e-9)
+    if steps > limits.MAX_STEPS:
+        raise UserError(
+            f"dt: {dt:g} s gives {steps} steps over the {duration:g} s horizon, over the step cap MAX_STEPS = "
+            f"{limits.MAX_STEPS}; use dt >= {duration / limits.MAX_STEPS:.3g} s or a shorter duration")
 
 
 def parse_if_match(value: str | None) -> list[str] | None:

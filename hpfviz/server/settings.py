@@ -38,7 +38,8 @@ class ServerSettings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="HPFVIZ_", extra="ignore")
 
-    host: str = Field("127.0.0.1", description="Bind address of the API and of every viser server.")
+    host: str = Field("127.0.0.1", description="Bind address of the page, the API and the 3D scenes served through it "
+                      "(the sessions' viser servers always listen on 127.0.0.1, behind the lab's token check).")
     port: int = Field(8000, ge=0, le=65535, description="Port of the FastAPI app (the page and /api).")
     viser_port: int = Field(
         0, ge=0, le=65535,

@@ -243,3 +243,17 @@ def test_polygon_move_resize_undo_redo_delete(server, browser):
     sid = page.evaluate("window.hpfviz.sid")
     assert httpx.get(f"{server}/api/sessions/{sid}/scenario", timeout=10).json()["obstacles"] == obstacles()
     page.close()
+
+
+def test_a_stale_share_link_says_the_session_is_gone(server, browser):
+    sessions = lambda: httpx.get(f"{server}/api/health", timeout=10).json()["sessions"]
+    before = sessions()
+    page = browser.new_page(viewport={"width": 800, "height": 600})
+    page.goto(server + "/?session=NoSuchSession1&viser=off")
+    page.wait_for_selector("#error:not([hidden])", timeout=60_000)
+    assert "session is gone" in page.locator("#error-text").inner_text()
+    assert page.locator("#new-session").get_attribute("href") == "/"
+    assert "session=NoSuchSession1" in page.url  # the link is left as it was
+    assert page.evaluate("window.hpfviz.sid") is None and sessions() == before  # no session opened silently
+    assert page.locator("button[data-tool=rect]").is_disabled()
+    page.close()

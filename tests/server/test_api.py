@@ -234,6 +234,7 @@ def test_run_lifecycle_two_controllers(client, session):
     ({"controllers": [{"controller": "nadf", "params": {"nope": 1}}]}, "nope"),
     ({"controllers": [{"controller": "dd-kinematic"}]}, "robot"),
     ({"controllers": [{"controller": "nadf"}], "duration": 1e6}, "duration"),
+    ({"controllers": [{"controller": "nadf"}], "dt": 1e-9}, "MAX_STEPS = "),  # refused up front, not a failed run
     ({"controllers": []}, "controllers"),
 ])
 def test_bad_run_requests_get_422(shared, body, needle):

@@ -92,3 +92,49 @@ def test_serve_rejects_bad_arguments_in_one_line(capsys):
                          (["--max-sessions", "0"], "max-sessions")):
         rc, err = _serve(capsys, *args)
         assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
+
+
+def test_shutdown_with_an_open_event_stream_logs_no_traceback(tmp_path):
+    import json
+    import signal
+    import subprocess
+    import sys
+    import threading
+
+    scen = tmp_path / "small.json"
+    scen.write_text(json.dumps(SMALL))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "hpfviz", "serve", "--port", str(port), "--scenario", str(scen),
+                             "--log-level", "info"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        sid = httpx.post(f"{url}/api/sessions", json={}, timeout=30).json()["id"]
+        got, opened = [], threading.Event()
+
+        def listen():
+            with httpx.stream("GET", f"{url}/api/sessions/{sid}/events", timeout=30) as r:
+                for line in r.iter_lines():
+                    opened.set()
+                    got.append(line)
+
+        t = threading.Thread(target=listen, daemon=True)
+        t.start()
+        assert opened.wait(20)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+        t.join(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "Traceback" not in out and "CancelledError" not in out, out
+    assert "timeout graceful shutdown exceeded" not in out, out
+    assert any('"closed"' in line for line in got)  # the page learns the server stopped

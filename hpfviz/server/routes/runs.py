@@ -8,6 +8,7 @@ from starlette.concurrency import run_in_threadpool
 
 from .. import engine
 from ..schemas import PauseRequest, RunInfo, RunRequest, RunsInfo
+from ..sessions import check_run_timing
 from . import refuse_view_writes, session_of
 
 router = APIRouter(tags=["runs"], dependencies=[Depends(refuse_view_writes)])
@@ -25,7 +26,8 @@ async def start_runs(request: Request, sid: str, body: RunRequest):
     comparison in flight).  Runs stream to the viser scene and the event stream; poll
     ``GET .../runs`` or listen to ``.../events`` for status and metrics."""
     s = session_of(request, sid)
-    for c in body.controllers:  # reject bad names/parameters before waiting for the field
+    check_run_timing(body, s.settings)  # reject a bad horizon/step before waiting for the field
+    for c in body.controllers:  # and bad names/parameters
         engine.check_controller(c.controller, c.params)
     _, field = await s.await_field()
     records = await run_in_threadpool(s.start_runs, body, field)

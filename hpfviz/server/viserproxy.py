@@ -8,7 +8,7 @@ upgrade without the process's proxy secret gets 403).  Browsers reach a scene at
 
 * ``GET /viser/TOKEN/`` serves viser's bundled client page when TOKEN is the session's edit id
   or its view-only token (404 otherwise);
-* the client's websocket ``/viser/TOKEN`` is accepted only for such a token (anything else is
+* the client's websocket ``/viser/TOKEN`` (or ``/viser/TOKEN/``) is accepted only for such a token (anything else is
   refused before the upgrade) and relayed to the session's viser server;
 * every client message is inspected on the way in: a view-only connection passes only the
   camera pose and replies to the server's own requests -- drags, clicks, GUI writes, gizmo
@@ -154,6 +154,7 @@ def scene_page(request: Request, token: str):
     return Response(_client_page(gz), media_type="text/html; charset=utf-8", headers=headers)
 
 
+@router.websocket("/viser/{token}/")
 @router.websocket("/viser/{token}")
 async def scene_socket(ws: WebSocket, token: str):
     """Relay between a browser's viser client and the session's loopback viser server."""

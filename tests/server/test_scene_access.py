@@ -82,6 +82,7 @@ def test_view_token_drags_change_nothing_and_the_edit_id_does(lab):
     sid, view = info["id"], info["view"]
     before = scenario(lab, sid)
     drag_goal(f"ws://{lab}/viser/{view}")
+    drag_goal(f"ws://{lab}/viser/{view}/")  # the path as SessionInfo.viser_path gives it
     assert scenario(lab, sid) == before  # goal and revision unchanged
     drag_goal(f"ws://{lab}/viser/{sid}")  # the owner's drag edits (the same messages)
     goal, rev = scenario(lab, sid)

@@ -219,7 +219,7 @@ class Occupancy:
         return np.where(self.is_blocked(p), np.minimum(-0.5 * h, walls), np.minimum(d, walls))
 
 
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=4)  # each entry: the grid's bytes and its float64 distances
 def _edt_cached(buf: bytes, shape: tuple[int, int]) -> np.ndarray:
     from scipy import ndimage
 

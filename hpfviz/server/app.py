@@ -120,6 +120,9 @@ def create_app(settings: ServerSettings | None = None, *, scene_factory: Callabl
         # Many sessions solve at once on few cores: multi-threaded BLAS only fights itself
         # (NOTES 1b measured 10-30x slowdowns of AMG; here a 400-unknown solve took 5 s).
         blas = threadpool_limits(limits=1)
+        from . import memory
+
+        memory.tune_allocator()  # large temporaries are unmapped when freed (see server/memory.py)
         manager.start()
         # load the compiled solver kernels now, off the event loop, not on the first student's edit
         import threading

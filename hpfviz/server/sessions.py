@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UserError
-from . import engine
+from . import engine, memory
 from .events import EventBus
 from .settings import ServerSettings
 
@@ -365,7 +365,12 @@ class Session:
             heavy = _heavy(candidate, self.settings)
             self._edit_heavy = heavy
             with self.manager.heavy_slot(heavy):
-                blocked = self.validate(candidate)
+                try:
+                    blocked = self.validate(candidate)
+                except BaseException:
+                    if heavy:
+                        memory.release()
+                    raise
             with self.lock:
                 if self.closed:
                     raise SessionNotFound(self.id)
@@ -376,6 +381,8 @@ class Session:
         finally:
             self._edit_heavy = False
             self._edit_lock.release()
+        if heavy:
+            memory.release()  # the rasterisation's temporaries
         self.cancel_runs()
         self.events.publish("scenario", revision=rev)
         self.request_solve()
@@ -450,6 +457,8 @@ class Session:
                         log.exception("solve failed in session %s", self.id)
                 wall = time.perf_counter() - t0
                 shown = engine.display_field(scenario, field) if field is not None else None
+                if _heavy(scenario, self.settings):
+                    memory.release()  # the solver's temporaries
                 with self.lock:
                     if self.revision != rev:
                         continue  # a newer edit arrived while solving: solve that one
@@ -474,6 +483,8 @@ class Session:
             with self.lock:
                 self._solving = False
                 self.cond.notify_all()
+            if self.closed:
+                memory.release()  # a solve that outlived its session: its arrays are garbage now
             # an edit may have slipped in between the last check and clearing the flag
             with self.lock:
                 stale = not self.closed and self.field_revision != self.revision
@@ -698,6 +709,13 @@ class Session:
             except Exception:
                 log.exception("stopping viser of session %s", self.id)
         self.scene = None
+        # a closed session sits in reference cycles (its scene's callbacks, viser's handles) until
+        # the cyclic collector runs, which can take long: drop its large arrays now
+        with self.lock:
+            self.field = self.shown_field = self._checked = self._scenario_json = None
+            self._preview_json = {}
+            self.runs = OrderedDict()
+        self.viser = None
         if self._upload_dir is not None:
             shutil.rmtree(self._upload_dir, ignore_errors=True)
 
@@ -826,6 +844,7 @@ class SessionManager:
         if session is None:
             raise SessionNotFound(sid)
         session.close()
+        memory.release(collect=True)  # its field, scene and buffers are garbage: hand the pages back
 
     def list(self) -> list[Session]:
         with self._lock:

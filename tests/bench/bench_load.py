@@ -1,6 +1,7 @@
 """Load on the live lab: N browser-less clients plus a steady API request rate, on loopback.
 
-    python tests/bench/bench_load.py [--clients 20] [--rate 100] [--seconds 20] [--profile-server]
+    python tests/bench/bench_load.py [--clients 20] [--rate 100] [--seconds 20] [--storm-seconds 15]
+        [--storm-sessions 12] [--profile-server]
 
 Starts a real ``hpfviz serve`` subprocess.  Each client opens a session (small scenario),
 connects a websocket to its session's viser server (as the iframe would) and keeps reading;
@@ -9,6 +10,10 @@ previews, obstacle edits that re-solve, run status, and a comparison run now and
 over the clients.  Reports errors by kind, latency percentiles per request kind, the server's
 memory (RSS) before/after, websocket bytes received, and -- as the baseline measured in the same
 run -- the latency of ``GET /api/health`` on the idle server (the ratio shows the cost of load).
+Then a *storm* (``--storm-seconds``, ``--storm-sessions``): heavy edits in parallel (1024^2 grids
+with a 1000-vertex star, 512^2 re-solves) while light sessions are read; it reports the p95
+latency of those reads and the server's RSS before, at its peak during, and after the storm's
+sessions are closed.
 
 The generator is one asyncio process (the viewers' websockets live in it too) sending requests
 open-loop at their scheduled times over a pool of keep-alive HTTP/1.1 connections written with
@@ -45,6 +50,10 @@ SCENARIO = {
 }
 
 
+PAPER_ROOM = json.loads(
+    (__import__("pathlib").Path(__file__).resolve().parents[2] / "hpfviz/scenario/presets/paper-room.json").read_text())
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -55,6 +64,15 @@ def rss_mb(pid: int) -> float:
     with open(f"/proc/{pid}/status") as f:
         for line in f:
             if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def rss_anon_mb(pid: int) -> float:
+    """The anonymous (heap) part of the RSS [MB]: what the allocator holds, without mapped files."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("RssAnon:"):
                 return int(line.split()[1]) / 1024
     return float("nan")
 
@@ -208,7 +226,8 @@ async def main_async(args) -> int:
 
     port = free_port()
     log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - never a pipe: a full pipe would block the server
-    serve = ["serve", "--port", str(port), "--scenario", "empty", "--max-sessions", str(args.clients + 4)]
+    serve = ["serve", "--port", str(port), "--scenario", "empty",
+             "--max-sessions", str(args.clients + args.storm_sessions + 4)]
     cmd = [sys.executable, "-c", SAMPLED_SERVER, *serve] if args.profile_server else [sys.executable, "-m", "hpfviz", *serve]
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)  # noqa: ASYNC220
     http = HttpPool("127.0.0.1", port, args.connections)
@@ -243,7 +262,7 @@ async def main_async(args) -> int:
         errors: Counter = Counter()
 
         async def viewer(info):
-            url = f"ws://127.0.0.1:{info['viser_port']}/"
+            url = f"ws://127.0.0.1:{port}{info['viser_path']}"  # through the lab's token-checking proxy
             try:
                 async with websockets.connect(url, subprotocols=["viser-v1.1.1"], max_size=None) as ws:
                     while not stop.is_set():
@@ -318,9 +337,11 @@ async def main_async(args) -> int:
         stop.set()
         await asyncio.gather(*viewers)
         health = json.loads((await http.request("GET", "/api/health"))[2])
+        storms = [await storm_phase(args, http, proc.pid, [s["id"] for s in sessions])
+                  for _ in range(args.storms if args.storm_seconds > 0 else 0)]
         for s in sessions:
             await http.request("DELETE", f"/api/sessions/{s['id']}")
-        await asyncio.sleep(1.0)
+        await asyncio.sleep(2.0)
         rss2 = rss_mb(proc.pid)
         await http.close()
     finally:
@@ -352,6 +373,14 @@ async def main_async(args) -> int:
     print(f"websocket bytes received: total {sum(ws_bytes.values()) / 1e6:.1f} MB, "
           f"{sum(1 for s in sessions if ws_bytes[s['id']] > 0)}/{len(sessions)} viewers got scene data")
     print(f"server RSS: {rss0:.0f} MB idle -> {rss1:.0f} MB under load -> {rss2:.0f} MB after closing the sessions")
+    for n, storm in enumerate(storms, 1):
+        print(f"storm {n}: {storm['sessions']} sessions x heavy edits for {args.storm_seconds:g} s "
+              f"({storm['edits']} edits: {dict(storm['codes'])}); reads of light sessions meanwhile: "
+              f"n {len(storm['reads'])}, p50 {pct(storm['reads'], 50) * 1e3:.1f} ms, "
+              f"p95 {pct(storm['reads'], 95) * 1e3:.1f} ms, max {max(storm['reads']) * 1e3:.0f} ms")
+        print(f"storm {n} RSS: {storm['rss_before']:.0f} MB before -> {storm['rss_peak']:.0f} MB peak during -> "
+              f"{storm['rss_after']:.0f} MB after its sessions were closed (settled in {storm['settle_s']:.0f} s); "
+              f"anonymous part {storm['anon_before']:.0f} -> {storm['anon_after']:.0f} MB")
     print(f"server health at the end: {health}")
     log.seek(0)
     text = log.read()
@@ -360,6 +389,84 @@ async def main_async(args) -> int:
         print(text[text.index("--- server samples"):].rstrip())
     hard = {k: v for k, v in errors.items() if "expected" not in k}
     return 1 if hard else 0
+
+
+def heavy_scenario(i: int, k: int) -> dict:
+    """The attack's payloads: paper-room at 1024^2 (the lab's cell cap) plus a 1000-vertex
+    self-intersecting star (refused: unreachable goal), alternating with a valid 512^2 edit
+    (accepted: it re-solves)."""
+    import math
+
+    sc = json.loads(json.dumps(PAPER_ROOM))
+    if k % 2 == 0:
+        sc["world"]["resolution"] = 0.00977
+        pts = [[5 + (4.5 if j % 2 == 0 else 0.5) * math.cos(7 * 2 * math.pi * j / 1000),
+                5 + (4.5 if j % 2 == 0 else 0.5) * math.sin(7 * 2 * math.pi * j / 1000)] for j in range(1000)]
+        sc["obstacles"].append({"kind": "polygon", "points": pts})
+    else:
+        sc["world"]["resolution"] = 0.01953  # 512^2
+        sc["goal"] = [8.6 - 0.01 * (k % 20), 8.6]
+    return sc
+
+
+async def storm_phase(args, http, pid: int, light: list[str]) -> dict:
+    """Heavy edits from ``--storm-sessions`` sessions in parallel for ``--storm-seconds``, while
+    the light sessions' scenarios are read: the reads' latency, and the server's RSS before,
+    at its peak during, and after the storm's sessions are closed."""
+    rss_before, anon_before = rss_mb(pid), rss_anon_mb(pid)
+    heavy = []
+    for _ in range(args.storm_sessions):
+        status, _, body = await http.request("POST", "/api/sessions", {"scenario": SCENARIO})
+        if status == 201:
+            heavy.append(json.loads(body)["id"])
+    stop = asyncio.Event()
+    codes: Counter = Counter()
+    reads: list[float] = []
+    peak = [rss_before]
+
+    async def editor(i, sid):
+        k = 0
+        while not stop.is_set():
+            try:
+                status, _, _ = await http.request("PUT", f"/api/sessions/{sid}/scenario", heavy_scenario(i, k), timeout=120)
+            except (OSError, asyncio.IncompleteReadError, TimeoutError) as exc:
+                status = type(exc).__name__
+            codes[status] += 1
+            k += 1
+
+    async def reader():
+        rng = random.Random(1)
+        while not stop.is_set():
+            t0 = time.perf_counter()
+            await http.request("GET", f"/api/sessions/{rng.choice(light)}/scenario")
+            reads.append(time.perf_counter() - t0)
+            await asyncio.sleep(0.05)
+
+    async def sampler():
+        while not stop.is_set():
+            peak[0] = max(peak[0], rss_mb(pid))
+            await asyncio.sleep(0.2)
+
+    tasks = [asyncio.create_task(editor(i, sid)) for i, sid in enumerate(heavy)]
+    tasks += [asyncio.create_task(reader()), asyncio.create_task(sampler())]
+    await asyncio.sleep(args.storm_seconds)
+    stop.set()
+    await asyncio.gather(*tasks)
+    peak[0] = max(peak[0], rss_mb(pid))
+    for sid in heavy:
+        await http.request("DELETE", f"/api/sessions/{sid}")
+    # solves in flight finish, then the server hands the pages back: wait until RSS settles
+    t_closed, last = time.perf_counter(), rss_mb(pid)
+    while time.perf_counter() - t_closed < 30:
+        await asyncio.sleep(1.0)
+        now = rss_mb(pid)
+        if abs(now - last) < 2 and time.perf_counter() - t_closed > 3:
+            break
+        last = now
+    return {"sessions": len(heavy), "edits": sum(codes.values()), "codes": codes, "reads": reads or [float("nan")],
+            "rss_before": rss_before, "rss_peak": peak[0], "rss_after": rss_mb(pid),
+            "anon_before": anon_before, "anon_after": rss_anon_mb(pid),
+            "settle_s": time.perf_counter() - t_closed}
 
 
 def main() -> int:
@@ -371,6 +478,10 @@ def main() -> int:
     ap.add_argument("--profile-server", action="store_true", help="sample the server's threads, print the hot functions")
     ap.add_argument("--edits", type=int, default=5, help="percent of requests that move an obstacle (each re-solves)")
     ap.add_argument("--runs", type=int, default=1, help="percent of requests that start a comparison run")
+    ap.add_argument("--storm-seconds", type=float, default=15.0, help="then heavy edits for this long (0: no storm)")
+    ap.add_argument("--storm-sessions", type=int, default=12, help="sessions sending heavy edits in the storm")
+    ap.add_argument("--storms", type=int, default=2, help="storms one after the other (the first one also "
+                    "compiles and imports what the heavy paths need once)")
     return asyncio.run(main_async(ap.parse_args()))
 
 

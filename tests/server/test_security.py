@@ -276,3 +276,36 @@ def test_one_heavy_validation_per_session_at_a_time(client, session, monkeypatch
     t.join(60)
     assert first["r"].status_code == 200, first["r"].text
     assert client.get(f"/api/sessions/{session}/scenario").json()["goal"] == list(big["goal"])
+
+
+# --------------------------------------------------------------------------- memory returned
+def test_a_closed_sessions_arrays_are_freed_without_waiting_for_the_cyclic_collector():
+    import gc
+    import time
+    import weakref
+
+    from fastapi.testclient import TestClient
+
+    from hpfviz.server.app import create_app
+    from hpfviz.server.settings import ServerSettings
+
+    with TestClient(create_app(ServerSettings(debounce_s=0.0, max_arrows=50))) as c:  # real viser + LabScene
+        sid = c.post("/api/sessions", json={"scenario": SMALL}).json()["id"]
+        assert c.post(f"/api/sessions/{sid}/solve").status_code == 200
+        session = c.app.state.manager.get(sid)
+        arrays = [weakref.ref(a) for a in vars(session.field).values() if hasattr(a, "nbytes")]
+        assert arrays
+        del session
+        gc.disable()  # the session sits in cycles (scene callbacks, viser handles): no automatic collection
+        try:
+            assert c.delete(f"/api/sessions/{sid}").status_code == 204
+            deadline = time.monotonic() + 10
+            while any(r() is not None for r in arrays) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert all(r() is None for r in arrays)  # freed by the close (and the collection it asks for)
+        finally:
+            gc.enable()
+    from hpfviz.server import memory
+
+    if memory.available():  # glibc: large blocks are mapped on their own, freed pages handed back
+        assert memory.tune_allocator()

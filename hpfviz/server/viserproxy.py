@@ -159,7 +159,7 @@ def scene_page(request: Request, token: str):
 async def scene_socket(ws: WebSocket, token: str):
     """Relay between a browser's viser client and the session's loopback viser server."""
     from websockets.asyncio.client import connect
-    from websockets.exceptions import ConnectionClosed, InvalidHandshake
+    from websockets.exceptions import InvalidHandshake
 
     session, read_only = _resolve(ws, token)
     offered = ws.scope.get("subprotocols") or []
@@ -202,7 +202,9 @@ async def scene_socket(ws: WebSocket, token: str):
         for task in tasks:
             task.cancel()
         for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError, ConnectionClosed, RuntimeError, OSError):
+            # either side going away ends the relay: the browser leaving (a disconnect while sending
+            # to it) or viser stopping (ConnectionClosed) is how every connection ends
+            with contextlib.suppress(asyncio.CancelledError, Exception):
                 await task
         with contextlib.suppress(Exception):
             await upstream.close()

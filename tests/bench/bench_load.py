@@ -385,6 +385,13 @@ async def main_async(args) -> int:
     log.seek(0)
     text = log.read()
     print(f"server log: {text.count('Traceback')} tracebacks")
+    if "Traceback" in text:  # what went wrong, one line per traceback (its last line), then the first in full
+        lines = text.splitlines()
+        ends = [lines[i - 1] for i, line in enumerate(lines) if i and line.startswith(("INFO", "ERROR", "WARNING"))
+                and lines[i - 1] and not lines[i - 1].startswith((" ", "INFO", "ERROR", "WARNING"))]
+        print("\n".join(f"  {e}" for e in ends[:20]))
+        first = text.index("Traceback")
+        print(text[first:first + 3000].rstrip())
     if args.profile_server and "--- server samples" in text:
         print(text[text.index("--- server samples"):].rstrip())
     hard = {k: v for k, v in errors.items() if "expected" not in k}

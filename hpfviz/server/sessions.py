@@ -411,7 +411,7 @@ class Session:
         try:
             self.apply_patch(dict(patch))
         except Exception as exc:  # noqa: BLE001 - shown to the user, layout kept
-            msg = engine.error_message(exc)
+            msg = self.manager.scrub(engine.error_message(exc))  # shown to every viewer: no server paths
             self._scene("set_message", msg, "error")
             self.events.publish("error", message=msg)
             with self.lock:
@@ -452,7 +452,7 @@ class Session:
                     field, error = engine.solve(scenario, warm=warm, method=self.settings.solve_method,
                                                 progress=progress, blocked=blocked), None
                 except Exception as exc:
-                    field, error = None, engine.error_message(exc)
+                    field, error = None, self.manager.scrub(engine.error_message(exc))
                     if not isinstance(exc, (UserError, ValueError)):
                         log.exception("solve failed in session %s", self.id)
                 wall = time.perf_counter() - t0
@@ -632,7 +632,7 @@ class Session:
         except Exception as exc:
             if not isinstance(exc, (UserError, ValueError)):
                 log.exception("run %s failed in session %s", rec.id, self.id)
-            rec.finish("error", error=engine.error_message(exc))
+            rec.finish("error", error=self.manager.scrub(engine.error_message(exc)))
         else:
             if cancel.is_set():
                 rec.finish("cancelled")

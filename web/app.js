@@ -12,20 +12,32 @@ const state = {
 window.hpfviz = state;   // for debugging and the browser tests
 
 // ------------------------------------------------------------------------------ API
-async function api(method, path, body, { raw = false } = {}) {
-  const opts = { method, headers: {} };
+async function api(method, path, body, { raw = false, headers = {} } = {}) {
+  const opts = { method, headers: { ...headers } };
   if (body instanceof FormData) opts.body = body;
   else if (body !== undefined) { opts.body = JSON.stringify(body); opts.headers["Content-Type"] = "application/json"; }
   const r = await fetch(`/api${path}`, opts);
   if (!r.ok) {
-    let msg = `${r.status} ${r.statusText}`;
-    try { const j = await r.json(); msg = j.message || (typeof j.detail === "string" ? j.detail : JSON.stringify(j.detail)); } catch (_) {}
-    const err = new Error(msg); err.status = r.status; throw err;
+    let msg = `${r.status} ${r.statusText}`, j = null;
+    try { j = await r.json(); msg = j.message || (typeof j.detail === "string" ? j.detail : JSON.stringify(j.detail)); } catch (_) {}
+    const err = new Error(msg); err.status = r.status; err.body = j; throw err;
   }
   if (raw) return r;
   return r.status === 204 ? null : r.json();
 }
 const sess = (p = "") => `/sessions/${state.sid}${p}`;
+// every edit names the revision it was made on: if someone else (another tab with the edit link,
+// the 3D scene) edited meanwhile, the server answers 409 with the current scenario instead of
+// silently overwriting their change
+const ifMatch = () => ({ "If-Match": `"${state.revision}"` });
+function adoptCurrent(err) {
+  if (err.status !== 409 || !err.body || !err.body.scenario) return false;
+  state.scenario = err.body.scenario; state.revision = err.body.revision;
+  editor.setScenario(state.scenario); renderControllers();
+  showError(`Someone else changed this scenario (now revision ${err.body.revision}); your last change was not applied. ` +
+    "This is their version: make your change again.");
+  return true;
+}
 
 // --------------------------------------------------------------------- status, errors
 function showError(msg) { $("error-text").textContent = msg; $("error").hidden = false; }
@@ -86,8 +98,10 @@ function sessionGone() {
 
 async function loadScenario() {
   const r = await api("GET", sess("/scenario"), undefined, { raw: true });
-  state.scenario = await r.json();
-  state.revision = +r.headers.get("X-Revision");
+  const sc = await r.json(), rev = +r.headers.get("X-Revision");
+  if (rev < state.revision) return;   // an answer older than the revision an edit of ours already got
+  state.scenario = sc;
+  state.revision = rev;
   editor.setScenario(state.scenario);
   renderControllers();
 }
@@ -108,12 +122,13 @@ async function flush() {
   const before = job.final && state.dragBase ? state.dragBase : state.scenario;
   if (job.final) state.dragBase = null;
   try {
-    const res = await api("PUT", sess("/scenario"), job.candidate);
+    const res = await api("PUT", sess("/scenario"), job.candidate, { headers: ifMatch() });
     state.scenario = res.scenario; state.revision = res.revision;
     if (job.final) { state.history.push(before); state.future = []; if (state.history.length > 100) state.history.shift(); }
     clearError();
     setStatus("field", `field: solving revision ${res.revision}…`);
   } catch (err) {
+    if (adoptCurrent(err)) { state.pending = null; return; }
     showError(err.message);
     if (job.final && !state.pending) editor.setScenario(state.scenario);   // keep the accepted layout
   } finally {
@@ -124,12 +139,12 @@ async function flush() {
 async function replaceScenario(sc, { recordHistory = true } = {}) {
   try {
     const before = state.scenario;
-    const res = await api("PUT", sess("/scenario"), sc);
+    const res = await api("PUT", sess("/scenario"), sc, { headers: ifMatch() });
     if (recordHistory) { state.history.push(before); state.future = []; }
     state.scenario = res.scenario; state.revision = res.revision;
     editor.setScenario(state.scenario); clearError(); renderControllers();
     return true;
-  } catch (err) { showError(err.message); return false; }
+  } catch (err) { if (!adoptCurrent(err)) showError(err.message); return false; }
 }
 // undo/redo act on accepted layouts only: first let the edit in flight (e.g. a drag's mouse-up) settle
 function settled() {
@@ -176,7 +191,8 @@ function listen() {
     } else if (ev.kind === "solving") setStatus("field", `field: solving revision ${ev.revision}…`);
     else if (ev.kind === "solve-progress") setStatus("field", `field: solving revision ${ev.revision}: iteration ${ev.iteration}, ` +
       `residual ${ev.residual.toExponential(1)}, ${ev.elapsed_s.toFixed(1)} s`);
-    else if (ev.kind === "scenario" && ev.revision > state.revision) loadScenario();   // edited elsewhere (shared link, viser)
+    // edited elsewhere (shared link, viser); while an edit of ours is in flight its answer (or its 409) tells
+    else if (ev.kind === "scenario" && ev.revision > state.revision && !state.inflight && !state.pending) loadScenario();
     else if (ev.kind === "run") updateRun(ev.run);
     else if (ev.kind === "runs") { if (!ev.runs.length) { state.runs = []; state.trajectories = {}; } else ev.runs.forEach(updateRun); renderRuns(); }
     else if (ev.kind === "paused") { state.paused = ev.paused; $("pause").textContent = ev.paused ? "Resume" : "Pause"; }
@@ -324,10 +340,10 @@ $("map-file").onchange = async (e) => {
   files.forEach((f) => fd.append("files", f, f.name));
   try {
     const before = state.scenario;
-    const res = await api("POST", sess("/map"), fd);
+    const res = await api("POST", sess("/map"), fd, { headers: ifMatch() });
     state.history.push(before); state.future = [];
     state.scenario = res.scenario; state.revision = res.revision; editor.setScenario(res.scenario); clearError(); renderControllers();
-  } catch (err) { showError(err.message); }
+  } catch (err) { if (!adoptCurrent(err)) showError(err.message); }
 };
 $("preset").onchange = async (e) => {
   if (!e.target.value) return;

@@ -49,7 +49,7 @@ def server(tmp_path_factory):
     scen.write_text(json.dumps(SCENARIO))
     port = free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hpfviz", "serve", "--port", str(port), "--scenario", str(scen), "--max-sessions", "4"],
+        [sys.executable, "-m", "hpfviz", "serve", "--port", str(port), "--scenario", str(scen), "--max-sessions", "8"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     url = f"http://127.0.0.1:{port}"
@@ -256,4 +256,23 @@ def test_a_stale_share_link_says_the_session_is_gone(server, browser):
     assert "session=NoSuchSession1" in page.url  # the link is left as it was
     assert page.evaluate("window.hpfviz.sid") is None and sessions() == before  # no session opened silently
     assert page.locator("button[data-tool=rect]").is_disabled()
+    page.close()
+
+
+def test_an_edit_made_on_a_stale_revision_shows_the_current_scenario(server, browser):
+    page = browser.new_page(viewport={"width": 800, "height": 600})
+    page.goto(server + "/?viser=off")
+    page.wait_for_function("window.hpfviz && window.hpfviz.sid && window.hpfviz.scenario", timeout=90_000)
+    sid = page.evaluate("window.hpfviz.sid")
+    n0 = len(page.evaluate("window.hpfviz.scenario.obstacles"))
+    page.evaluate("window.hpfviz.revision -= 1")  # as if another tab's edit had not reached this one yet
+    page.click("button[data-tool=circle]")
+    drag(page, (3.0, 3.0), (3.0, 2.7))
+    page.wait_for_selector("#error:not([hidden])", timeout=60_000)
+    assert "Someone else changed this scenario" in page.locator("#error-text").inner_text()
+    server_sc = httpx.get(f"{server}/api/sessions/{sid}/scenario", timeout=10).json()
+    assert len(server_sc["obstacles"]) == n0  # the stale edit changed nothing
+    assert page.evaluate("window.hpfviz.scenario") == server_sc
+    drag(page, (3.0, 3.0), (3.0, 2.7))  # now on the current revision: applied
+    page.wait_for_function(f"window.hpfviz.scenario.obstacles.length === {n0 + 1}", timeout=60_000)
     page.close()

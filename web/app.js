@@ -116,6 +116,7 @@ function onEdit(candidate, { final }) {
   if (!state.inflight) flush();
 }
 async function flush() {
+  if (state.inflight) return;   // one edit at a time: the one in flight sends the newest pending one when answered
   const job = state.pending;
   if (!job) return;
   state.pending = null; state.inflight = true;

@@ -100,7 +100,7 @@ def release(collect: bool = False) -> None:
             if collect_now:
                 gc.collect()
             trim()
-        except Exception:  # noqa: BLE001 - best effort
+        except Exception:
             log.exception("malloc_trim")
 
     threading.Thread(target=run, name="hpfviz-trim", daemon=True).start()

@@ -16,7 +16,6 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from ..scenario import Scenario
 
-
 #: How a request may name maps: the session's ``resolve_map`` (map name -> file), set per request
 #: by ``routes.map_scope``; None (e.g. creating a session): no map may be named.
 MAP_SCOPE: ContextVar[Callable[[str], str | None] | None] = ContextVar("hpfviz_map_scope", default=None)

@@ -173,7 +173,7 @@ async def scene_socket(ws: WebSocket, token: str):
             f"ws://127.0.0.1:{port}/", subprotocols=[proto], additional_headers={SECRET_HEADER: SECRET},
             max_size=MAX_MESSAGE_BYTES, compression=None, open_timeout=10,
         )
-    except (OSError, InvalidHandshake, asyncio.TimeoutError):
+    except (TimeoutError, OSError, InvalidHandshake):
         await ws.close(code=1011)
         return
     await ws.accept(subprotocol=upstream.subprotocol or proto)

@@ -235,7 +235,7 @@ def test_the_star_at_the_cell_cap_is_answered_from_a_cheap_rasterisation(client,
 
 
 def test_an_edit_over_the_raster_budget_is_refused_before_rasterising(client, session, monkeypatch):
-    from hpfviz.scenario import raster, load_scenario
+    from hpfviz.scenario import load_scenario, raster
     from hpfviz.server import sessions
 
     monkeypatch.setattr(sessions, "RASTER_BUDGET", 1_500_000)

@@ -122,7 +122,7 @@ def safe_filename(raw: str | None, index: int) -> str:
     if not name.strip("._-"):
         name = f"file{index}"
     if len(name) > MAX_FILENAME_CHARS:
-        stem, dot, suffix = name.rpartition(".")
+        _stem, dot, suffix = name.rpartition(".")
         suffix = f".{suffix}" if dot and 0 < len(suffix) <= 10 else ""
         name = name[: MAX_FILENAME_CHARS - len(suffix)] + suffix
     return name

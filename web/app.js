@@ -12,20 +12,32 @@ const state = {
 window.hpfviz = state;   // for debugging and the browser tests
 
 // ------------------------------------------------------------------------------ API
-async function api(method, path, body, { raw = false } = {}) {
-  const opts = { method, headers: {} };
+async function api(method, path, body, { raw = false, headers = {} } = {}) {
+  const opts = { method, headers: { ...headers } };
   if (body instanceof FormData) opts.body = body;
   else if (body !== undefined) { opts.body = JSON.stringify(body); opts.headers["Content-Type"] = "application/json"; }
   const r = await fetch(`/api${path}`, opts);
   if (!r.ok) {
-    let msg = `${r.status} ${r.statusText}`;
-    try { const j = await r.json(); msg = j.message || (typeof j.detail === "string" ? j.detail : JSON.stringify(j.detail)); } catch (_) {}
-    const err = new Error(msg); err.status = r.status; throw err;
+    let msg = `${r.status} ${r.statusText}`, j = null;
+    try { j = await r.json(); msg = j.message || (typeof j.detail === "string" ? j.detail : JSON.stringify(j.detail)); } catch (_) {}
+    const err = new Error(msg); err.status = r.status; err.body = j; throw err;
   }
   if (raw) return r;
   return r.status === 204 ? null : r.json();
 }
 const sess = (p = "") => `/sessions/${state.sid}${p}`;
+// every edit names the revision it was made on: if someone else (another tab with the edit link,
+// the 3D scene) edited meanwhile, the server answers 409 with the current scenario instead of
+// silently overwriting their change
+const ifMatch = () => ({ "If-Match": `"${state.revision}"` });
+function adoptCurrent(err) {
+  if (err.status !== 409 || !err.body || !err.body.scenario) return false;
+  state.scenario = err.body.scenario; state.revision = err.body.revision;
+  editor.setScenario(state.scenario); renderControllers();
+  showError(`Someone else changed this scenario (now revision ${err.body.revision}); your last change was not applied. ` +
+    "This is their version: make your change again.");
+  return true;
+}
 
 // --------------------------------------------------------------------- status, errors
 function showError(msg) { $("error-text").textContent = msg; $("error").hidden = false; }
@@ -36,9 +48,17 @@ function setStatus(part, text) { status[part] = text; $("status").textContent = 
 
 // ---------------------------------------------------------------------------- session
 async function openSession() {
-  let sid = params.get("session") || sessionStorage.getItem("hpfviz-session");
+  const linked = params.get("session");
+  const sid = linked || sessionStorage.getItem("hpfviz-session");
   let info = null;
-  if (sid) { try { info = await api("GET", `/sessions/${sid}`); } catch (_) { info = null; } }
+  if (sid) {
+    try { info = await api("GET", `/sessions/${sid}`); }
+    catch (err) {
+      if (err.status !== 404) throw err;
+      if (sessionStorage.getItem("hpfviz-session") === sid) sessionStorage.removeItem("hpfviz-session");
+      if (linked) { sessionGone(); return false; }   // a stale link: say so, never open another session silently
+    }
+  }
   if (!info) info = await api("POST", "/sessions", {});
   state.sid = info.id;
   sessionStorage.setItem("hpfviz-session", info.id);
@@ -52,18 +72,36 @@ async function openSession() {
   // ?viser=off: 2D editor only (slow machines); ?viser_host=NAME: load the scene from another host
   // name -- a different site gets its own renderer process, so a slow WebGL scene never stalls the editor
   const off = params.get("viser") === "off";
-  if (info.viser_port && !off) $("viser").src = `${location.protocol}//${params.get("viser_host") || location.hostname}:${info.viser_port}/`;
+  // the scene is served by the lab itself at /viser/TOKEN/ (the server checks the token)
+  const host = params.get("viser_host");
+  if (info.viser_path && !off) $("viser").src = host ? `${location.protocol}//${host}${location.port ? ":" + location.port : ""}${info.viser_path}` : info.viser_path;
   else $("viser").replaceWith(Object.assign(document.createElement("p"), { textContent: off ? "3D scene off (?viser=off)." : "3D scene disabled on this server." }));
   await loadScenario();
   listen();
   refreshField();
   refreshRuns();
+  return true;
+}
+
+// the link names a session the server does not have (closed, idle too long, server restarted)
+function sessionGone() {
+  const text = $("error-text");
+  text.textContent = "This session is gone: it was closed, sat unused for too long, or the server restarted. ";
+  const link = Object.assign(document.createElement("a"), { href: "/", textContent: "Start a new session" });
+  link.id = "new-session";
+  text.append(link);
+  $("error").hidden = false;
+  $("status").textContent = "no session";
+  $("viser").replaceWith(Object.assign(document.createElement("p"), { textContent: "No session, no 3D scene." }));
+  setViewOnly();
 }
 
 async function loadScenario() {
   const r = await api("GET", sess("/scenario"), undefined, { raw: true });
-  state.scenario = await r.json();
-  state.revision = +r.headers.get("X-Revision");
+  const sc = await r.json(), rev = +r.headers.get("X-Revision");
+  if (rev < state.revision) return;   // an answer older than the revision an edit of ours already got
+  state.scenario = sc;
+  state.revision = rev;
   editor.setScenario(state.scenario);
   renderControllers();
 }
@@ -78,18 +116,20 @@ function onEdit(candidate, { final }) {
   if (!state.inflight) flush();
 }
 async function flush() {
+  if (state.inflight) return;   // one edit at a time: the one in flight sends the newest pending one when answered
   const job = state.pending;
   if (!job) return;
   state.pending = null; state.inflight = true;
   const before = job.final && state.dragBase ? state.dragBase : state.scenario;
   if (job.final) state.dragBase = null;
   try {
-    const res = await api("PUT", sess("/scenario"), job.candidate);
+    const res = await api("PUT", sess("/scenario"), job.candidate, { headers: ifMatch() });
     state.scenario = res.scenario; state.revision = res.revision;
     if (job.final) { state.history.push(before); state.future = []; if (state.history.length > 100) state.history.shift(); }
     clearError();
     setStatus("field", `field: solving revision ${res.revision}…`);
   } catch (err) {
+    if (adoptCurrent(err)) { state.pending = null; return; }
     showError(err.message);
     if (job.final && !state.pending) editor.setScenario(state.scenario);   // keep the accepted layout
   } finally {
@@ -100,12 +140,12 @@ async function flush() {
 async function replaceScenario(sc, { recordHistory = true } = {}) {
   try {
     const before = state.scenario;
-    const res = await api("PUT", sess("/scenario"), sc);
+    const res = await api("PUT", sess("/scenario"), sc, { headers: ifMatch() });
     if (recordHistory) { state.history.push(before); state.future = []; }
     state.scenario = res.scenario; state.revision = res.revision;
     editor.setScenario(state.scenario); clearError(); renderControllers();
     return true;
-  } catch (err) { showError(err.message); return false; }
+  } catch (err) { if (!adoptCurrent(err)) showError(err.message); return false; }
 }
 // undo/redo act on accepted layouts only: first let the edit in flight (e.g. a drag's mouse-up) settle
 function settled() {
@@ -152,7 +192,8 @@ function listen() {
     } else if (ev.kind === "solving") setStatus("field", `field: solving revision ${ev.revision}…`);
     else if (ev.kind === "solve-progress") setStatus("field", `field: solving revision ${ev.revision}: iteration ${ev.iteration}, ` +
       `residual ${ev.residual.toExponential(1)}, ${ev.elapsed_s.toFixed(1)} s`);
-    else if (ev.kind === "scenario" && ev.revision > state.revision) loadScenario();   // edited elsewhere (shared link, viser)
+    // edited elsewhere (shared link, viser); while an edit of ours is in flight its answer (or its 409) tells
+    else if (ev.kind === "scenario" && ev.revision > state.revision && !state.inflight && !state.pending) loadScenario();
     else if (ev.kind === "run") updateRun(ev.run);
     else if (ev.kind === "runs") { if (!ev.runs.length) { state.runs = []; state.trajectories = {}; } else ev.runs.forEach(updateRun); renderRuns(); }
     else if (ev.kind === "paused") { state.paused = ev.paused; $("pause").textContent = ev.paused ? "Resume" : "Pause"; }
@@ -300,10 +341,10 @@ $("map-file").onchange = async (e) => {
   files.forEach((f) => fd.append("files", f, f.name));
   try {
     const before = state.scenario;
-    const res = await api("POST", sess("/map"), fd);
+    const res = await api("POST", sess("/map"), fd, { headers: ifMatch() });
     state.history.push(before); state.future = [];
     state.scenario = res.scenario; state.revision = res.revision; editor.setScenario(res.scenario); clearError(); renderControllers();
-  } catch (err) { showError(err.message); }
+  } catch (err) { if (!adoptCurrent(err)) showError(err.message); }
 };
 $("preset").onchange = async (e) => {
   if (!e.target.value) return;
@@ -325,7 +366,7 @@ if (viewOnly) setViewOnly();
     $("preset").add(new Option("—", ""));
     for (const p of presets) $("preset").add(new Option(p.name, p.name));
     await loadControllers();
-    await openSession();
+    if (!(await openSession())) return;
     // show which preset the session opened on (the select is the "load a preset" control too)
     const name = state.scenario && state.scenario.name;
     if (name && [...$("preset").options].some((o) => o.value === name)) $("preset").value = name;

@@ -7,7 +7,7 @@ Samples arrive in chunks (``hpfviz.sim`` stepper layout): ``t`` (T,) [s], ``stat
 of the position; the point-kinematic model's control *is* its velocity); orientation [rad]
 (``theta`` for the diff-drive, the direction of motion for the point mass, held while at rest,
 unwrapped); energy E = K V(x) + |v|^2 / 2 [J/kg] when the raw gain K is known (the passivity
-argument of NOTES section 3), else the kinetic part only.  Columns are found by the model's
+argument of docs/controllers.md), else the kinetic part only.  Columns are found by the model's
 ``state_names`` when given, else by position (x, y first; point-dynamic x, y, vx, vy;
 diff-drive x, y, theta[, v, w]).  Pure numpy.
 """

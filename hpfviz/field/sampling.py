@@ -105,58 +105,36 @@ def face_flux(V, domain, cx, cy, h, wall_c=0.0, wall_value=1.0) -> tuple[np.ndar
     return -dx / h, -dy / h
 
 
-def _open_neighbours(domain: np.ndarray):
-    """Whether the west / east / south / north neighbour of each cell is a domain cell."""
-    ny, nx = domain.shape
-    p = np.zeros((ny + 2, nx + 2), dtype=bool)
-    p[1:-1, 1:-1] = domain
-    return p[1:-1, :-2], p[1:-1, 2:], p[:-2, 1:-1], p[2:, 1:-1]
-
-
-def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
-    """``out[iy, ix] = a[iy + dy, ix + dx]`` (0 outside)."""
-    ny, nx = a.shape
-    p = np.zeros((ny + 2, nx + 2), dtype=a.dtype)
-    p[1:-1, 1:-1] = a
-    return p[1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx]
-
-
 def build_faces(Fx, Fy, domain, source_cells, goal_cells, goal, h) -> np.ndarray:
     """The per-cell face values ``(ny, nx, 6)`` of the module doc from the face fluxes ``Fx``,
     ``Fy`` (:func:`face_flux`), the ``domain`` (ny, nx), the V = 1 ``source_cells`` (the held
     start cells; none for Dirichlet) and ``goal_cells`` (V = 0), the goal point (x, y) [m]."""
     from scipy import ndimage
 
-    domain = np.asarray(domain, dtype=bool)
+    domain = np.ascontiguousarray(domain, dtype=np.bool_)
     ny, nx = domain.shape
-    rt = np.zeros((ny, nx, 6))
-    rt[..., 0], rt[..., 1] = Fx[:, :-1], Fx[:, 1:]
-    rt[..., 2], rt[..., 3] = Fy[:-1, :], Fy[1:, :]
-    rt[..., 4:] = NO_KINK
-    rt[~domain, :4] = 0.0
-    w_open, e_open, s_open, n_open = _open_neighbours(domain)
-    # same-cell wall flags (a face whose other side is off the domain or outside the world)
-    w_wall, e_wall, s_wall, n_wall = ~w_open, ~e_open, ~s_open, ~n_open
+    rt = np.empty((ny, nx, 6))
+    _fill_faces(np.ascontiguousarray(Fx, dtype=float), np.ascontiguousarray(Fy, dtype=float), domain, rt)
 
     # ---- goal cells: inflow on open faces, the mean inflow toward the goal elsewhere
     goal_cells = goal_cells & domain
     if goal_cells.any():
         gx, gy = float(goal[0]), float(goal[1])
-        not_goal = domain & ~goal_cells
-        inflow = np.concatenate([
-            np.abs(Fx[:, :-1][goal_cells & _shift(not_goal, 0, -1)]),
-            np.abs(Fx[:, 1:][goal_cells & _shift(not_goal, 0, 1)]),
-            np.abs(Fy[:-1, :][goal_cells & _shift(not_goal, -1, 0)]),
-            np.abs(Fy[1:, :][goal_cells & _shift(not_goal, 1, 0)]),
-        ])
-        f_in = float(inflow.mean()) if inflow.size else 0.0
         iy, ix = np.nonzero(goal_cells)
+
+        def rest(j, i):  # a domain cell that is not a goal cell
+            return 0 <= j < ny and 0 <= i < nx and domain[j, i] and not goal_cells[j, i]
+
+        inflow = [abs(v) for j, i in zip(iy.tolist(), ix.tolist())
+                  for v, ok in ((Fx[j, i], rest(j, i - 1)), (Fx[j, i + 1], rest(j, i + 1)),
+                                (Fy[j, i], rest(j - 1, i)), (Fy[j + 1, i], rest(j + 1, i))) if ok]
+        f_in = float(np.mean(inflow)) if inflow else 0.0
         for j, i in zip(iy.tolist(), ix.tolist()):
             faces = (
-                (0, not_goal[j, i - 1] if i > 0 else False, np.sign(gx - i * h), w_wall[j, i], -1.0),
-                (1, not_goal[j, i + 1] if i + 1 < nx else False, np.sign(gx - (i + 1) * h), e_wall[j, i], 1.0),
-                (2, not_goal[j - 1, i] if j > 0 else False, np.sign(gy - j * h), s_wall[j, i], -1.0),
-                (3, not_goal[j + 1, i] if j + 1 < ny else False, np.sign(gy - (j + 1) * h), n_wall[j, i], 1.0),
+                (0, rest(j, i - 1), np.sign(gx - i * h), not (i > 0 and domain[j, i - 1]), -1.0),
+                (1, rest(j, i + 1), np.sign(gx - (i + 1) * h), not (i + 1 < nx and domain[j, i + 1]), 1.0),
+                (2, rest(j - 1, i), np.sign(gy - j * h), not (j > 0 and domain[j - 1, i]), -1.0),
+                (3, rest(j + 1, i), np.sign(gy - (j + 1) * h), not (j + 1 < ny and domain[j + 1, i]), 1.0),
             )
             for ch, open_to_rest, toward, wall, outward in faces:
                 v = f_in * toward
@@ -191,53 +169,104 @@ def build_faces(Fx, Fy, domain, source_cells, goal_cells, goal, h) -> np.ndarray
     # ---- source cells: one launch vector per 4-connected component
     src = source_cells & domain & ~goal_cells
     if src.any():
-        labels, n = ndimage.label(src)
-        cu = 0.5 * (rt[..., 0] + rt[..., 1])
-        cv = 0.5 * (rt[..., 2] + rt[..., 3])
+        sy, sx = np.nonzero(src)  # a few cells: work in their bounding box
+        oy, ox = int(sy.min()), int(sx.min())
+        labels, n = ndimage.label(src[oy : sy.max() + 1, ox : sx.max() + 1])
         for k in range(1, n + 1):
-            m = labels == k
-            d = np.array([cu[m].mean(), cv[m].mean()])
+            cells = np.argwhere(labels == k) + (oy, ox)
+            c = rt[cells[:, 0], cells[:, 1]]
+            d = np.array([0.5 * (c[:, 0] + c[:, 1]).mean(), 0.5 * (c[:, 2] + c[:, 3]).mean()])
             # the steepest outgoing face: the largest outflow west / south / east / north
-            cand = np.concatenate([rt[m][:, :4].min(axis=0)[[0, 2]], rt[m][:, :4].max(axis=0)[[1, 3]]])
+            cand = np.concatenate([c[:, :4].min(axis=0)[[0, 2]], c[:, :4].max(axis=0)[[1, 3]]])
             best = int(np.argmax(np.abs(cand)))
             axis = 0 if abs(d[0]) >= abs(d[1]) else 1
             d_face = (2 if d[0] > 0 else 0) if axis == 0 else (3 if d[1] > 0 else 1)
             if d_face != best or not np.hypot(*d) > 0:
                 d = np.zeros(2)
                 d[best % 2] = cand[best]
-            for c_lo, c_hi, comp, lo_wall, hi_wall in ((0, 1, 0, w_wall, e_wall), (2, 3, 1, s_wall, n_wall)):
-                lo = np.where(lo_wall[m] & (d[comp] < 0), 0.0, d[comp])
-                hi = np.where(hi_wall[m] & (d[comp] > 0), 0.0, d[comp])
-                rt[m, c_lo], rt[m, c_hi] = lo, hi
+            for j, i in cells.tolist():
+                walls = (not (i > 0 and domain[j, i - 1]), not (i + 1 < nx and domain[j, i + 1]),
+                         not (j > 0 and domain[j - 1, i]), not (j + 1 < ny and domain[j + 1, i]))
+                rt[j, i, 0] = 0.0 if walls[0] and d[0] < 0 else d[0]
+                rt[j, i, 1] = 0.0 if walls[1] and d[0] > 0 else d[0]
+                rt[j, i, 2] = 0.0 if walls[2] and d[1] < 0 else d[1]
+                rt[j, i, 3] = 0.0 if walls[3] and d[1] > 0 else d[1]
 
-    # ---- cells off the domain: push out toward free neighbours
-    off = ~domain
-    if off.any():
-        mag = np.where(domain, np.abs(rt[..., :4]).max(axis=2), 0.0)
-        mw, me = _shift(mag, 0, -1), _shift(mag, 0, 1)
-        ms, mn = _shift(mag, -1, 0), _shift(mag, 1, 0)
-        u_lo = np.where(w_open, -mw, np.where(e_open, me, 0.0))
-        u_hi = np.where(e_open, me, np.where(w_open, -mw, 0.0))
-        v_lo = np.where(s_open, -ms, np.where(n_open, mn, 0.0))
-        v_hi = np.where(n_open, mn, np.where(s_open, -ms, 0.0))
-        # corner-only cells (no face neighbour in the domain): toward the diagonal neighbours
-        none = off & ~(w_open | e_open | s_open | n_open)
-        if none.any():
-            sx = np.zeros((ny, nx))
-            sy = np.zeros((ny, nx))
-            md = np.zeros((ny, nx))
+    # ---- cells off the domain: push out toward free neighbours (after the terminals, whose
+    # own values set the magnitude next to them)
+    _push_out(domain, rt)
+    return rt
+
+
+@njit(cache=True)
+def _fill_faces(Fx, Fy, domain, rt):
+    """The shared face values of every domain cell; 0 and no kink elsewhere (one pass)."""
+    ny, nx = domain.shape
+    for j in range(ny):
+        for i in range(nx):
+            if domain[j, i]:
+                rt[j, i, 0], rt[j, i, 1] = Fx[j, i], Fx[j, i + 1]
+                rt[j, i, 2], rt[j, i, 3] = Fy[j, i], Fy[j + 1, i]
+            else:
+                rt[j, i, 0] = rt[j, i, 1] = rt[j, i, 2] = rt[j, i, 3] = 0.0
+            rt[j, i, 4] = rt[j, i, 5] = NO_KINK
+
+
+@njit(cache=True)
+def _cell_mag(rt, j, i):
+    return max(max(abs(rt[j, i, 0]), abs(rt[j, i, 1])), max(abs(rt[j, i, 2]), abs(rt[j, i, 3])))
+
+
+@njit(cache=True)
+def _push_out(domain, rt):
+    """Cells off the domain: toward their free face neighbours with those cells' largest face
+    magnitude (both ways when free on both sides), else toward free diagonal neighbours."""
+    ny, nx = domain.shape
+    for j in range(ny):
+        for i in range(nx):
+            if domain[j, i]:
+                continue
+            wo = i > 0 and domain[j, i - 1]
+            eo = i + 1 < nx and domain[j, i + 1]
+            so = j > 0 and domain[j - 1, i]
+            no = j + 1 < ny and domain[j + 1, i]
+            mw = _cell_mag(rt, j, i - 1) if wo else 0.0
+            me = _cell_mag(rt, j, i + 1) if eo else 0.0
+            ms = _cell_mag(rt, j - 1, i) if so else 0.0
+            mn = _cell_mag(rt, j + 1, i) if no else 0.0
+            if wo or eo or so or no:
+                rt[j, i, 0] = -mw if wo else me
+                rt[j, i, 1] = me if eo else -mw
+                rt[j, i, 2] = -ms if so else mn
+                rt[j, i, 3] = mn if no else -ms
+                if not (wo or eo):
+                    rt[j, i, 0] = rt[j, i, 1] = 0.0
+                if not (so or no):
+                    rt[j, i, 2] = rt[j, i, 3] = 0.0
+                continue
+            sx = 0.0
+            sy = 0.0
+            md = 0.0
             for dy in (-1, 1):
                 for dx in (-1, 1):
-                    nb = _shift(domain, dy, dx)
-                    sx += dx * nb
-                    sy += dy * nb
-                    md = np.maximum(md, np.where(nb, _shift(mag, dy, dx), 0.0))
-            u_lo = np.where(none, np.sign(sx) * md, u_lo)
-            u_hi = np.where(none, np.sign(sx) * md, u_hi)
-            v_lo = np.where(none, np.sign(sy) * md, v_lo)
-            v_hi = np.where(none, np.sign(sy) * md, v_hi)
-        rt[off, 0], rt[off, 1], rt[off, 2], rt[off, 3] = u_lo[off], u_hi[off], v_lo[off], v_hi[off]
-    return rt
+                    jj, ii = j + dy, i + dx
+                    if 0 <= jj < ny and 0 <= ii < nx and domain[jj, ii]:
+                        sx += dx
+                        sy += dy
+                        md = max(md, _cell_mag(rt, jj, ii))
+            ux = md * np.sign(sx)
+            uy = md * np.sign(sy)
+            rt[j, i, 0] = rt[j, i, 1] = ux
+            rt[j, i, 2] = rt[j, i, 3] = uy
+
+
+@njit(cache=True)
+def _centres(rt, out):
+    ny, nx = rt.shape[0], rt.shape[1]
+    for j in range(ny):
+        for i in range(nx):
+            out[j, i, 0] = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
+            out[j, i, 1] = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
 
 
 def _axis_np(lo, hi, z, s):
@@ -263,8 +292,9 @@ def sample_faces(rt: np.ndarray, h: float, points) -> np.ndarray:
 def centre_values(rt: np.ndarray) -> np.ndarray:
     """The face-flux guidance at every cell centre ``(ny, nx, 2)`` [1/m]: what the lab's arrows
     draw, and for ordinary cells exactly the central difference of the potential."""
-    return np.stack([_axis_np(rt[..., 0], rt[..., 1], rt[..., 4], 0.5),
-                     _axis_np(rt[..., 2], rt[..., 3], rt[..., 5], 0.5)], axis=-1)
+    out = np.empty(rt.shape[:2] + (2,))
+    _centres(np.ascontiguousarray(rt, dtype=float), out)
+    return out
 
 
 @njit(cache=True, inline="always")

@@ -80,6 +80,7 @@ async function openSession() {
   listen();
   refreshField();
   refreshRuns();
+  refreshClassic();
   return true;
 }
 
@@ -195,6 +196,7 @@ function listen() {
     // edited elsewhere (shared link, viser); while an edit of ours is in flight its answer (or its 409) tells
     else if (ev.kind === "scenario" && ev.revision > state.revision && !state.inflight && !state.pending) loadScenario();
     else if (ev.kind === "run") updateRun(ev.run);
+    else if (ev.kind === "classic") showClassic(ev);
     else if (ev.kind === "runs") { if (!ev.runs.length) { state.runs = []; state.trajectories = {}; } else ev.runs.forEach(updateRun); renderRuns(); }
     else if (ev.kind === "paused") { state.paused = ev.paused; $("pause").textContent = ev.paused ? "Resume" : "Pause"; }
     else if (ev.kind === "error") showError(ev.message);
@@ -304,6 +306,39 @@ function renderRuns() {
   setStatus("runs", state.runs.length ? `runs: ${running} running, ${state.runs.length - running} finished` : "");
 }
 
+// ------------------------------------------------------------------------ classic planners
+function showClassic(info) {
+  $("classic").checked = !!info.enabled;
+  const planners = info.enabled ? info.planners : [];
+  state.editor.setClassic(planners);
+  const table = $("classic-table"), tb = table.querySelector("tbody");
+  tb.replaceChildren();
+  for (const c of planners) {
+    const tr = document.createElement("tr"), sw = document.createElement("span");
+    tr.dataset.method = c.method;
+    sw.className = "swatch"; sw.style.background = c.color;
+    const cells = [sw, c.method, c.status, fmt(c.path_length, 1), fmt(c.min_clearance_m), fmt(c.turning_deg, 0),
+      c.plan_time_s === null ? "–" : (1e3 * c.plan_time_s).toFixed(1)];
+    for (const v of cells) {
+      const td = document.createElement("td");
+      if (v instanceof Node) td.append(v); else td.textContent = v;
+      tr.append(td);
+    }
+    tb.append(tr);
+  }
+  table.hidden = !planners.length;
+}
+async function toggleClassic() {
+  const on = $("classic").checked;
+  try {
+    await api("PUT", sess("/classic"), { enabled: on });  // the paths follow as a "classic" event
+    if (!on) showClassic({ enabled: false, planners: [] });
+  } catch (err) { $("classic").checked = !on; showError(err.message); }
+}
+async function refreshClassic() {
+  try { showClassic(await api("GET", sess("/classic"))); } catch (err) { setStatus("runs", `classic planners: ${err.message}`); }
+}
+
 // ---------------------------------------------------------------------------------- wiring
 const editor = new Editor($("editor"), { onChange: onEdit });
 editor.readOnly = viewOnly;
@@ -313,6 +348,7 @@ document.querySelectorAll("button.tool").forEach((b) => b.addEventListener("clic
   editor.setTool(b.dataset.tool);
 }));
 $("delete").onclick = () => editor.deleteSelected();
+$("classic").onchange = toggleClassic;
 $("undo").onclick = undo;
 $("redo").onclick = redo;
 $("snap").onchange = (e) => { editor.snap = e.target.checked; };
@@ -356,7 +392,7 @@ $("preset").onchange = async (e) => {
 function setViewOnly() {
   viewOnly = true;
   editor.readOnly = true;
-  document.querySelectorAll("#toolbar button, #load-btn, #map-btn, #preset, #run, #pause, #reset").forEach((b) => { b.disabled = true; });
+  document.querySelectorAll("#toolbar button, #load-btn, #map-btn, #preset, #run, #pause, #reset, #classic").forEach((b) => { b.disabled = true; });
 }
 if (viewOnly) setViewOnly();
 

@@ -106,6 +106,7 @@ export class Editor {
     this.draw();
   }
   setRuns(runs) { this.runs = runs; this.draw(); }
+  setClassic(planners) { this.classic = planners || []; this.draw(); }
 
   // -- hit testing ---------------------------------------------------------------------
   hitObstacle([x, y]) {
@@ -267,6 +268,13 @@ export class Editor {
       this.draft.forEach((p, k) => { const [px, py] = this.toPx(p); k ? g.lineTo(px, py) : g.moveTo(px, py); });
       g.stroke();
       for (const p of this.draft) { const [px, py] = this.toPx(p); g.fillStyle = "#d55e00"; g.fillRect(px - 3, py - 3, 6, 6); }
+    }
+    // classic planners' paths (dashed, in their own colours)
+    for (const c of this.classic || []) {
+      if (!c.path || c.path.length < 2) continue;
+      g.beginPath(); g.strokeStyle = c.color; g.lineWidth = 2; g.setLineDash([6, 4]);
+      c.path.forEach((p, k) => { const [px, py] = this.toPx(p); k ? g.lineTo(px, py) : g.moveTo(px, py); });
+      g.stroke(); g.setLineDash([]);
     }
     // trajectories
     for (const r of this.runs) {

@@ -182,9 +182,9 @@ def create_app(settings: ServerSettings | None = None, *, scene_factory: Callabl
     async def _on_capacity(request: Request, exc: CapacityError):
         return _error(exc.status_code, str(exc))
 
-    from .routes import files, meta, runs, sessions
+    from .routes import classic, files, meta, runs, sessions
 
-    for module in (meta, sessions, runs, files):
+    for module in (meta, sessions, runs, files, classic):
         app.include_router(module.router, prefix="/api")
     from . import viserproxy
 

@@ -47,6 +47,7 @@ class ClassicOverlay:
     def clear(self, note: str = "") -> None:
         self.gen += 1
         self.results = []
+        self._notify(False, [])
         with self.scene._lock:
             for m in METHODS:
                 h = self.scene._node(f"/classic/{m.replace('*', 'star')}")
@@ -78,11 +79,21 @@ class ClassicOverlay:
                 self.results = out
                 self._draw()
                 self.scene.classic_md.content = metrics_html(out)
+            self._notify(True, out)
             self._done.set()
         except Exception as exc:  # a decoration never takes the session down
             log.exception("classic planners failed")
             self.scene.set_message(f"classic planners failed: {exc}", "warning")
             self._done.set()
+
+    def _notify(self, enabled: bool, results) -> None:
+        """Tell the session (``scene.on_classic``): the page draws the same paths and rows."""
+        cb = getattr(self.scene, "on_classic", None)
+        if cb is not None:
+            try:
+                cb(payload(enabled, results))
+            except Exception:  # noqa: BLE001 - the page's copy never takes the scene down
+                log.exception("classic planners: notifying the page failed")
 
     def redraw(self) -> None:
         """The view changed (2D/3D heights): lay the same paths on the new heights."""
@@ -105,6 +116,25 @@ class ClassicOverlay:
             seg = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
             cols = np.broadcast_to(np.array(COLORS[r.method], np.uint8), seg.shape).copy()
             s.server.scene.add_line_segments(name, seg, cols, thickness=3.0, thickness_units="screen")
+
+
+def payload(enabled: bool, results) -> dict:
+    """The overlay as JSON for the page: ``{"enabled", "planners": [{"method", "color",
+    "success", "status", "path" [[x, y], ...] | None, "path_length", "min_clearance_m",
+    "turning_deg", "plan_time_s"}, ...]}`` (lengths [m], times [s])."""
+    def num(v):
+        return None if v is None or not np.isfinite(v) else float(v)
+
+    rows = []
+    for r in results:
+        rows.append({
+            "method": r.method, "color": "#%02x%02x%02x" % COLORS[r.method], "success": bool(r.success),
+            "status": str(r.status),
+            "path": None if r.path is None else np.round(np.asarray(r.path, dtype=float), 4).tolist(),
+            "path_length": num(r.path_length), "min_clearance_m": num(r.min_clearance_m),
+            "turning_deg": num(r.turning_deg), "plan_time_s": num(r.plan_time_s),
+        })
+    return {"enabled": bool(enabled), "planners": rows}
 
 
 def metrics_html(results) -> str:

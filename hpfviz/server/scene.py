@@ -121,6 +121,7 @@ class LabScene:
         self.max_samples = int(max_samples)
         self.streamline_seeds = int(streamline_seeds)
         self.on_edit: Callable[[dict], Any] | None = None
+        self.on_classic: Callable[[dict], Any] | None = None  # the classic planners' paths, for the page
 
         self._lock = threading.RLock()
         self._scenario = None
@@ -598,6 +599,16 @@ class LabScene:
             self.set_message(f"streamlines failed: {exc}", "warning")
 
     # ------------------------------------------------------------------------- view
+    def set_classic(self, enabled: bool) -> None:
+        """Switch the classic planners on or off (the page's toggle; the same as the checkbox)."""
+        enabled = bool(enabled)
+        if self.classic_check.value != enabled:
+            self.classic_check.value = enabled  # its on_update handler plans or clears
+        elif enabled:
+            self.classic.update(self._field, self._scenario)
+        else:
+            self.classic.clear()
+
     def set_view(self, mode: str) -> None:
         """``"2d"`` (top-down, narrow-FOV camera from high above) or ``"3d"`` (the potential as
         a height surface with the robots riding on it); moves every client's camera."""

@@ -120,6 +120,28 @@ class PauseRequest(_Model):
     paused: bool
 
 
+class ClassicRequest(_Model):
+    enabled: bool = Field(description="draw the classic planners' paths of the current layout")
+
+
+class ClassicPlanner(_Model):
+    method: str = Field(description="astar, theta* or rrt-connect")
+    color: str = Field(description="the path's colour in both views, #rrggbb")
+    success: bool
+    status: str
+    path: list[tuple[float, float]] | None = Field(description="waypoints [m]")
+    path_length: float | None = Field(description="[m]")
+    min_clearance_m: float | None
+    turning_deg: float | None = Field(description="total absolute heading change [deg]")
+    plan_time_s: float | None
+
+
+class ClassicInfo(_Model):
+    enabled: bool
+    revision: int | None = Field(description="the scenario revision the paths were planned on")
+    planners: list[ClassicPlanner]
+
+
 class ControllerInfo(_Model):
     name: str
     robot: str

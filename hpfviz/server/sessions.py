@@ -182,6 +182,7 @@ class Session:
         self._unpaused = threading.Event()
         self._unpaused.set()
         self.events = EventBus()
+        self.classic: dict[str, Any] = {"enabled": False, "planners": [], "revision": None}
         self.viser = None
         self.scene = None
         self.closed = False
@@ -419,6 +420,23 @@ class Session:
             self._scene("set_layout", scenario)  # snap the dragged marker back
 
     # -- field ------------------------------------------------------------------------
+    def _on_classic(self, state: dict) -> None:
+        """The classic planners' paths and metrics of the layout on screen (or off): kept for
+        ``GET .../classic`` and sent to the page as a ``classic`` event."""
+        with self.lock:
+            self.classic = {**state, "revision": self.revision}
+        self.events.publish("classic", **self.classic)
+
+    def set_classic(self, enabled: bool) -> dict:
+        """The page's "classic planners" toggle: the scene plans (in the background) and draws,
+        and reports back through :meth:`_on_classic`."""
+        if self.scene is None or not hasattr(self.scene, "set_classic"):
+            raise CapacityError("classic planners are drawn by the 3D scene, which this session does not have",
+                                status_code=409)
+        self._scene("set_classic", bool(enabled))
+        with self.lock:
+            return dict(self.classic)
+
     def request_solve(self) -> None:
         with self.lock:
             if self._solving or self.closed:
@@ -800,6 +818,7 @@ class SessionManager:
         session.scene = scene
         try:
             scene.on_edit = session._on_scene_edit
+            scene.on_classic = session._on_classic
         except AttributeError:
             pass
         session._scene("set_layout", session.scenario)

@@ -276,3 +276,36 @@ def test_an_edit_made_on_a_stale_revision_shows_the_current_scenario(server, bro
     drag(page, (3.0, 3.0), (3.0, 2.7))  # now on the current revision: applied
     page.wait_for_function(f"window.hpfviz.scenario.obstacles.length === {n0 + 1}", timeout=60_000)
     page.close()
+
+
+def test_classic_planners_in_the_page(server, browser):
+    """The page's "classic planners" toggle: A*, Theta* and RRT-Connect paths on the canvas in
+    their own colours, their rows in a table, re-planned after an edit, gone when switched off."""
+    page = browser.new_page(viewport={"width": 800, "height": 600})
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.set_default_timeout(60_000)
+    page.goto(server + "/?viser_host=localhost")
+    page.wait_for_function("document.querySelector('#status').textContent.includes('field rev 0')", timeout=90_000)
+    astar = (255, 160, 0)
+    assert canvas_color_count(page, astar, tol=30) == 0
+    page.check("#classic")
+    page.wait_for_function("document.querySelectorAll('#classic-table tbody tr').length === 3", timeout=60_000)
+    rows = page.locator("#classic-table tbody tr")
+    assert [rows.nth(i).get_attribute("data-method") for i in range(3)] == ["astar", "theta*", "rrt-connect"]
+    assert canvas_color_count(page, astar, tol=30) > 20
+    info = api(server, page, "/classic")
+    assert info["enabled"] and info["revision"] == 0 and all(p["success"] for p in info["planners"])
+    # an edit re-plans: the goal moves, the paths end there
+    sid = page.evaluate("window.hpfviz.sid")
+    sc = httpx.get(f"{server}/api/sessions/{sid}/scenario", timeout=30).json()
+    sc["goal"] = [3.4, 0.6]
+    assert httpx.put(f"{server}/api/sessions/{sid}/scenario", json=sc, timeout=30).status_code == 200
+    page.wait_for_function("""() => { const c = window.hpfviz.editor.classic || [];
+        return c.length === 3 && c.every((p) => Math.abs(p.path[p.path.length - 1][1] - 0.6) < 1e-6); }""",
+                           timeout=60_000)
+    page.uncheck("#classic")
+    page.wait_for_function("document.querySelector('#classic-table').hidden", timeout=30_000)
+    assert canvas_color_count(page, astar, tol=30) == 0 and not api(server, page, "/classic")["enabled"]
+    assert not errors, errors
+    page.close()

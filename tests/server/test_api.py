@@ -379,3 +379,30 @@ def test_runs_are_cancelled_when_the_last_page_leaves():
         assert r.text.startswith("data: ")
         runs = wait_runs(c, sid, timeout=10)
         assert runs[0]["id"] == rid and runs[0]["status"] == "cancelled"
+
+
+
+def test_classic_planners_route():
+    """GET shows the overlay's state and what the scene reported; PUT needs the 3D scene (a
+    409 naming it, as with this app's recording scene); the view-only token reads, never switches."""
+    with make_client() as c:
+        owner = c.post("/api/sessions", json={"scenario": SMALL}).json()
+        sid = owner["id"]
+        view = owner["view_path"].split("session=")[1].split("&")[0]
+        r = c.get(f"/api/sessions/{sid}/classic")
+        assert r.status_code == 200 and r.json() == {"enabled": False, "revision": None, "planners": []}
+        r = c.put(f"/api/sessions/{sid}/classic", json={"enabled": True})
+        assert r.status_code == 409 and "3D scene" in r.json()["detail"]
+        r = c.put(f"/api/sessions/{sid}/classic", json={"enabled": "maybe"})
+        assert r.status_code == 422
+        assert c.put(f"/api/sessions/{view}/classic", json={"enabled": True}).status_code == 403
+        # what the scene reports is kept (and sent as a "classic" event)
+        session = c.app.state.manager.get(sid)
+        planner = {"method": "astar", "color": "#ffa000", "success": True, "status": "exact",
+                   "path": [[0.7, 0.7], [3.3, 3.3]], "path_length": 3.68, "min_clearance_m": 0.2,
+                   "turning_deg": 0.0, "plan_time_s": 0.001}
+        session._on_classic({"enabled": True, "planners": [planner]})
+        for token in (sid, view):
+            got = c.get(f"/api/sessions/{token}/classic").json()
+            assert got["enabled"] and got["planners"][0]["path"] == [[0.7, 0.7], [3.3, 3.3]]
+            assert got["revision"] == 0

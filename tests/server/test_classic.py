@@ -68,3 +68,27 @@ def test_new_layout_replaces_and_outdated_jobs_never_draw(lab):
     lab.classic_check.value = False
     lab.classic.clear()
     assert _segments(lab, "astar") is None and lab.classic.results == []
+
+
+def test_the_page_gets_the_same_paths_and_rows(lab):
+    """``set_classic`` (the page's toggle) plans like the checkbox and hands the page the same
+    paths and metrics as JSON (``on_classic``); switching off tells the page too."""
+    import json
+
+    got = []
+    lab.on_classic = got.append
+    sc = small("paper-room", 0.2)
+    lab.set_field(solve_field(sc, method="direct"), sc)
+    lab.set_classic(True)
+    assert lab.classic.wait(20) and lab.classic_check.value
+    info = got[-1]
+    json.dumps(info)  # plain JSON for the event stream
+    assert info["enabled"] and [p["method"] for p in info["planners"]] == ["astar", "theta*", "rrt-connect"]
+    for p in info["planners"]:
+        pts, _ = _segments(lab, p["method"])
+        assert p["success"] and np.allclose(p["path"][0], sc.start) and np.allclose(p["path"][-1], sc.goal)
+        assert np.allclose(np.asarray(p["path"])[:-1], pts[:, 0, :2], atol=1e-3)  # what the scene draws
+        assert p["color"] == "#%02x%02x%02x" % COLORS[p["method"]] and p["path_length"] > 0
+    lab.set_classic(False)
+    assert got[-1] == {"enabled": False, "planners": []} and not lab.classic_check.value
+    assert _segments(lab, "astar") is None

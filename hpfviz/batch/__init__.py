@@ -402,32 +402,38 @@ def run_batch(p: Plan, workers: int | None = None, scheduler: str | None = None,
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
     t0 = time.perf_counter()
-    rows: list[dict] = []
     bar = tqdm(total=len(p.tasks) and sum(len(t["starts"]) for t in p.tasks), desc=f"batch ({p.mode})",
                unit="pair", disable=not progress)
-    if scheduler is not None or client is not None:
-        backend = "dask"
-        rows = _run_dask(p.tasks, scheduler, client, bar)
-        workers = _dask_workers(scheduler, client)
-    elif workers == 1 or len(p.tasks) == 1:
-        backend, workers = "inline", 1
-        for t in p.tasks:
-            rows += run_task(t)
-            bar.update(len(t["starts"]))
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        backend = "processes"
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(_start_method())) as pool:
-            futs = {pool.submit(run_task, t): t for t in p.tasks}
-            for fut in as_completed(futs):
-                rows += fut.result()
-                bar.update(len(futs[fut]["starts"]))
+    rows, backend, workers = run_tasks(p.tasks, run_task, lambda t: len(t["starts"]), workers, scheduler, client, bar)
     bar.close()
     rows.sort(key=lambda r: (p.controllers.index(r["controller"]), r["index"]))
     return BatchStudy(p.mode, rows, summarise(rows, p.params), backend, workers, time.perf_counter() - t0,
                       p.duration, list(p.notes))
+
+
+def run_tasks(tasks, fn, size, workers, scheduler=None, client=None, bar=None) -> tuple[list[dict], str, int]:
+    """Run ``fn`` (a picklable function of one task returning rows) on every task: on a Dask
+    cluster (``scheduler`` address or ``client``), inline (one worker or one task), or in a pool
+    of ``workers`` processes; ``size(task)`` is the progress each finished task adds to ``bar``.
+    Returns ``(rows, backend, workers)``."""
+    rows: list[dict] = []
+    if scheduler is not None or client is not None:
+        rows = _run_dask(tasks, scheduler, client, bar, fn=fn, size=size)
+        return rows, "dask", _dask_workers(scheduler, client)
+    if workers == 1 or len(tasks) == 1:
+        for t in tasks:
+            rows += fn(t)
+            bar.update(size(t))
+        return rows, "inline", 1
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(_start_method())) as pool:
+        futs = {pool.submit(fn, t): t for t in tasks}
+        for fut in as_completed(futs):
+            rows += fut.result()
+            bar.update(size(futs[fut]))
+    return rows, "processes", workers
 
 
 def _start_method() -> str:

@@ -319,7 +319,7 @@ def _with_robot_for(sc, controller: str, fld):
 
 def run_task(task: dict) -> list[dict]:
     """Run every planner and controller on the task's queries; one row dict per (query, method)."""
-    from ..batch import has_auto, auto_dt, path_gains, resolve_auto
+    from ..batch import auto_dt, has_auto, path_gains, resolve_auto
     from ..field import solve_field
     from ..sim import simulate_batch
     from .metrics import path_metrics
@@ -412,32 +412,14 @@ def run_arena(p: ArenaPlan, workers: int | None = None, scheduler: str | None = 
     or on a Dask cluster (``scheduler``); a progress bar counts queries."""
     from tqdm import tqdm
 
-    from ..batch import _run_dask, _start_method, default_workers
+    from ..batch import default_workers, run_tasks
 
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
     t0 = time.perf_counter()
     bar = tqdm(total=len(p.queries), desc=f"arena ({p.mode})", unit="query", disable=not progress)
-    rows: list[dict] = []
-    if scheduler is not None:
-        backend = "dask"
-        rows = _run_dask(p.tasks, scheduler, None, bar, fn=run_task, size=lambda t: len(t["queries"]))
-    elif workers == 1 or len(p.tasks) == 1:
-        backend, workers = "inline", 1
-        for t in p.tasks:
-            rows += run_task(t)
-            bar.update(len(t["queries"]))
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        backend = "processes"
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(_start_method())) as pool:
-            futs = {pool.submit(run_task, t): t for t in p.tasks}
-            for fut in as_completed(futs):
-                rows += fut.result()
-                bar.update(len(futs[fut]["queries"]))
+    rows, backend, workers = run_tasks(p.tasks, run_task, lambda t: len(t["queries"]), workers, scheduler, None, bar)
     bar.close()
     methods = p.planners + p.controllers
     results = sorted((ArenaResult(**r) for r in rows), key=lambda r: (methods.index(r.method), r.query))

@@ -276,15 +276,23 @@ function updateRun(r) {
   renderRuns();
   pollTrajectory(r);
 }
-const trajBusy = {};
+const trajBusy = {}, trajAgain = {};
+// at most one trajectory request per run each 400 ms; an update arriving meanwhile (the final
+// one of a fast run, say) is fetched when the window ends, never dropped
 async function pollTrajectory(r) {
-  if (trajBusy[r.id]) return;
+  if (trajBusy[r.id]) { trajAgain[r.id] = r; return; }
   trajBusy[r.id] = true;
   try {
     const tr = await api("GET", sess(`/runs/${r.id}/trajectory`));
     state.trajectories[r.id] = { color: r.color, points: tr.states.map((s) => [s[0], s[1]]) };
     editor.setRuns(Object.values(state.trajectories));
-  } catch (_) { /* run dropped from the history */ } finally { setTimeout(() => { trajBusy[r.id] = false; }, 400); }
+  } catch (_) { /* run dropped from the history */ } finally {
+    setTimeout(() => {
+      trajBusy[r.id] = false;
+      const again = trajAgain[r.id];
+      if (again) { delete trajAgain[r.id]; pollTrajectory(again); }
+    }, 400);
+  }
 }
 async function refreshRuns() {
   try { const res = await api("GET", sess("/runs")); state.runs = res.runs; state.paused = res.paused; renderRuns(); res.runs.forEach(pollTrajectory); }

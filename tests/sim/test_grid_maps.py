@@ -3,7 +3,7 @@
 The face-flux guidance (:mod:`hpfviz.field.sampling`) has zero normal flux on every wall face,
 so gradient flow cannot cross into a blocked cell, also where walls are one cell thin, at convex
 corners and where two blocked cells touch only at a corner.  Checked on random MovingAI-style
-grids (hypothesis) and on every query of the MovingAI ``.scen`` files: the one shipped in
+grids (hypothesis) and on every query of the MovingAI ``.scen`` files: the two shipped in
 ``tests/data`` always, those of ``../shared/maps`` when present.  Gains and steps are the
 default rule of :func:`hpfviz.batch.path_gains`."""
 
@@ -94,7 +94,8 @@ def test_kinematic_robot_and_trace_on_random_grids(seed, n, p):
 
 
 def scen_files():
-    out = [(DATA / "random-40-40-22.map", DATA / "random-40-40-22.scen")]
+    out = [(DATA / "random-40-40-22.map", DATA / "random-40-40-22.scen"),
+           (DATA / "arena-40x30.map", DATA / "arena-40x30.scen")]
     for scen in sorted(SHARED.glob("*.scen")) if SHARED.is_dir() else []:
         mp = SHARED / (scen.name.rsplit("-random-", 1)[0] + ".map")  # the map the file is named for
         if mp.exists():

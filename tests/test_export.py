@@ -141,3 +141,24 @@ def test_map_cells_are_obstacles_for_the_simulator(tmp_path):
     seen = simulate(MapGeometry(sc), "kinematic", {"K": 20.0}, field=blind, duration=100.0)
     for run in (plain, seen):
         assert run.status == "collided" and 4.0 <= run.positions[-1, 0] <= 4.01
+
+
+def test_controller_flags_take_comma_lists_and_repeats(tmp_path, capsys):
+    """``--controller a --controller b`` and ``--controller a,b`` mean the same, in every command
+    (the last repeat used to win silently in ``export``)."""
+    import json
+
+    from hpfviz.cli import main
+
+    out = tmp_path / "m.json"
+    for flags in (["--controller", "kinematic", "--controller", "nadf"], ["--controller", "kinematic,nadf"]):
+        assert main(["export", "empty", "--what", "metrics", "--duration", "5", "--out", str(out), *flags]) == 0
+        assert sorted(r["controller"] for r in json.loads(out.read_text())) == ["kinematic", "nadf"]
+    capsys.readouterr()
+    assert main(["compare", "empty", "--duration", "5", "--controller", "kinematic", "--controllers", "nadf"]) == 0
+    text = capsys.readouterr().out
+    assert "kinematic" in text and "nadf" in text
+    assert main(["batch", "empty", "--starts", "2", "--workers", "1", "--no-progress", "--duration", "5",
+                 "--controller", "kinematic", "--controller", "nadf", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert sorted(doc["summary"]) == ["kinematic", "nadf"]

@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 
 from ..errors import UserError
-from .export import params_arg
+from .export import controller_list, params_arg
 
 
 def register(sub) -> None:
@@ -32,8 +32,9 @@ def register(sub) -> None:
                    help="random start/goal pairs without --scen (default 20; --study safety: random starts, default 100)")
     p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
                    help=f"comma-separated, of {', '.join(PLANNERS)} (default {','.join(DEFAULT_PLANNERS)}; '' for none)")
-    p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
-                   help=f"comma-separated hpfviz controllers (default {','.join(DEFAULT_CONTROLLERS)}; '' for none)")
+    p.add_argument("--controllers", "--controller", dest="controllers", action="append", metavar="A[,B...]",
+                   help=f"hpfviz controllers: a comma list, repeatable (default {','.join(DEFAULT_CONTROLLERS)}; "
+                        "'' for none)")
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="controller parameter for every controller that has it (repeatable)")
     p.add_argument("--time-budget", type=float, default=DEFAULT_TIME_BUDGET_S, metavar="S",
@@ -60,13 +61,11 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..batch import default_workers
-    from ..planners.arena import arena_plan, run_arena, write_outputs
-
-    from ..planners.arena import arena_scenario
+    from ..planners.arena import DEFAULT_CONTROLLERS, arena_plan, arena_scenario, run_arena, write_outputs
 
     scenario, name = arena_scenario(args.scenario, args.cell_size, args.resolution, args.inflate)
     planners = [s for s in args.planners.split(",") if s.strip()]
-    controllers = [s for s in args.controllers.split(",") if s.strip()]
+    controllers = controller_list(args.controllers, ",".join(DEFAULT_CONTROLLERS))
     params = params_arg(args.param)
     if args.study == "safety":
         from ..planners.safety import safety_figure, safety_study

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import json
 
-from .export import add_target_args, params_arg, target_from_args
+from .export import add_target_args, controller_list, params_arg, target_from_args
 
 
 def register(sub) -> None:
     p = sub.add_parser("batch", help="batch study: many start/goal pairs per controller (success rates)",
                        description=__doc__)
     add_target_args(p)
-    p.add_argument("--controllers", default="nadf", help="comma-separated controllers (default nadf)")
+    p.add_argument("--controllers", "--controller", dest="controllers", action="append", metavar="A[,B...]",
+                   help="controllers: a comma list, repeatable (default nadf)")
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="controller parameter for every controller that has it (repeatable)")
     p.add_argument("--starts", type=int, default=100, metavar="N", help="random free starts (without --scen)")
@@ -55,7 +56,7 @@ def run(args) -> int:
     from ..batch import plan, run_batch, success_map
 
     scenario = _adjust(target_from_args(args), args.resolution, args.inflate)
-    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    controllers = controller_list(args.controllers, "nadf")
     p = plan(scenario, controllers, params_arg(args.param), scen=args.scen, starts=args.starts, seed=args.seed,
              workers=args.workers or 1, duration=args.duration, dt=args.dt, limit=args.limit,
              margin=args.margin)

@@ -22,7 +22,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("compare", help="metrics table of several controllers on one scenario", description=__doc__)
     add_target_args(p)
-    p.add_argument("--controllers", required=True, metavar="A,B[:KEY=VALUE],...", help="controllers to compare")
+    p.add_argument("--controllers", "--controller", dest="controllers", action="append", required=True,
+                   metavar="A,B[:KEY=VALUE],...", help="controllers to compare: a comma list, repeatable")
     add_run_args(p)
     p.add_argument("--csv", action="store_true", help="CSV with every metric instead of the table")
     p.set_defaults(func=run)
@@ -39,7 +40,7 @@ def _label(r) -> str:
 def run(args) -> int:
     from .export import target_from_args
 
-    runs = apply_params(parse_controller_specs([args.controllers]), args.param)
+    runs = apply_params(parse_controller_specs(args.controllers), args.param)
     sc = target_from_args(args)
     _, results = run_all(sc, runs, args.duration, args.dt, args.method)
     if args.csv:

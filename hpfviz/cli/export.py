@@ -48,6 +48,13 @@ def params_arg(items: list[str] | None) -> dict:
     return out
 
 
+def controller_list(values: list[str] | None, default: str) -> list[str]:
+    """Controller names from a repeatable flag whose values may be comma lists
+    (``--controller a,b --controller c`` -> ``[a, b, c]``); ``default`` (a comma list) without one."""
+    out = [c.strip() for v in (values if values is not None else [default]) for c in v.split(",")]
+    return [c for c in out if c]
+
+
 def target_from_args(args):
     from ..scenario.maps import load_target
 
@@ -63,7 +70,8 @@ def register(sub) -> None:
                        description=__doc__)
     add_target_args(p)
     p.add_argument("--what", choices=WHATS, required=True, help="what to export")
-    p.add_argument("--controller", default="nadf", help="controller name(s), comma-separated (default nadf)")
+    p.add_argument("--controller", action="append", metavar="A[,B...]",
+                   help="controller name(s): a comma list, repeatable (default nadf)")
     p.add_argument("--param", action="append", metavar="KEY=VALUE", help="controller parameter (repeatable)")
     p.add_argument("--duration", type=float, default=None, help="simulated horizon [s]")
     p.add_argument("--dt", type=float, default=None, help="integration step [s]")
@@ -85,8 +93,8 @@ def run(args) -> int:
 
         params = params_arg(args.param)
         geometry = MapGeometry(scenario) if scenario.map is not None else scenario  # map cells collide too
-        results = [simulate(geometry, c.strip(), params, field=field, duration=args.duration, dt=args.dt)
-                   for c in args.controller.split(",") if c.strip()]
+        results = [simulate(geometry, c, params, field=field, duration=args.duration, dt=args.dt)
+                   for c in controller_list(args.controller, "nadf")]
         if not results:
             raise UserError("--controller names no controller")
     fmt = None

@@ -85,7 +85,9 @@ def run(args) -> int:
     scenario = target_from_args(args)
     field = results = None
     if args.what in ("field", "trajectory", "metrics", "gif"):
-        field = solve_for(scenario)
+        from ..field import field_for_scenario
+
+        field = field_for_scenario(scenario)
     if args.what in ("trajectory", "metrics", "gif"):
         from ..sim import simulate
 
@@ -113,15 +115,3 @@ def run(args) -> int:
             print(f"  {r.controller}: {r.status}, settling {m.get('settling_time_s')}, "
                   f"min clearance {m.get('min_clearance_m')}")
     return 0
-
-
-def solve_for(scenario):
-    """The field the simulator would use: an analytic one (road presets) or a solved grid field."""
-    from ..field import solve_field
-
-    try:
-        from ..field.analytic import field_for
-    except ImportError:  # analytic fields not available
-        field_for = None
-    f = field_for(scenario) if field_for else None
-    return f if f is not None else solve_field(scenario)

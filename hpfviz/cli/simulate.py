@@ -87,15 +87,11 @@ def run_all(sc, runs, duration=None, dt=None, method="rk4"):
     import sys
 
     from ..control import make_controller
-    from ..field.analytic import field_for
+    from ..field import field_for_scenario
     from ..sim import simulate
 
     ctrls = [make_controller(n, p) for n, p in runs]  # validate every parameter before the solve
-    field = field_for(sc)
-    if field is None:
-        from ..field import solve_field
-
-        field = solve_field(sc)
+    field = field_for_scenario(sc)
     dts = [dt] * len(runs)
     if getattr(sc, "map", None) is not None and hasattr(field, "faces"):
         from ..batch import path_gains

@@ -4,7 +4,7 @@
 see :mod:`hpfviz.field.engine`.  Nothing here imports pydantic, fastapi or viser.
 """
 
-from .engine import Field, solve, solve_field, solve_problem
+from .engine import Field, field_for_scenario, solve, solve_field, solve_problem
 from .grid import Grid
 from .guidance import FieldStats, TraceBatch
 from .problem import Problem, build_problem
@@ -19,6 +19,7 @@ __all__ = [
     "SolveInfo",
     "TraceBatch",
     "build_problem",
+    "field_for_scenario",
     "solve",
     "solve_field",
     "solve_problem",

@@ -382,6 +382,16 @@ def solve_field(scenario, *, checked: bool = False, blocked=None, **options) -> 
     return solve(blocked, scenario.grid(), scenario.start, scenario.goal, **options)
 
 
+def field_for_scenario(scenario, **options):
+    """The field a scenario's runs use: its analytic field (the paper's road,
+    :func:`hpfviz.field.analytic.field_for`) if it has one, else its solved grid field
+    (:func:`solve_field` with ``options``)."""
+    from .analytic import field_for
+
+    f = field_for(scenario)
+    return f if f is not None else solve_field(scenario, **options)
+
+
 def _warm_up_layout():
     """A 160 x 160 room with a wall: its multigrid has every level kind (packed fine level,
     a packed intermediate level, a natural last level with its sparse LU)."""

@@ -90,9 +90,9 @@ class FigureContext:
     def field(self, scenario):
         key = scenario.model_dump_json()
         if key not in self._fields:
-            from ..cli.export import solve_for
+            from ..field import field_for_scenario
 
-            self._fields[key] = solve_for(scenario)
+            self._fields[key] = field_for_scenario(scenario)
         return self._fields[key]
 
     def run(self, scenario, controller: str, params: dict | None = None, duration: float = 60.0,

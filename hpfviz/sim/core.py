@@ -159,13 +159,9 @@ class Context:
         self.scenario = scenario
         self.controller = resolve_controller(controller, params)
         if field is None:
-            from ..field.analytic import field_for
+            from ..field import field_for_scenario  # a grid solve runs scenario.check_layout()
 
-            field = field_for(scenario)
-        if field is None:
-            from ..field import solve_field  # solve_field runs scenario.check_layout()
-
-            field = solve_field(scenario)
+            field = field_for_scenario(scenario)
         self.field = field
         self.analytic = getattr(field, "grid", None) is None
         self.sampler = GridGuidance(field) if hasattr(field, "faces") and not self.analytic else field

@@ -42,11 +42,20 @@ def _real_client():
 
 
 def test_viser_port_range():
-    with socket.socket() as s:
+    from hpfviz.server.sessions import port_free
+
+    for _ in range(50):  # a base port held by us, with the next two free (other tests use ports too)
+        s = socket.socket()
         s.bind(("127.0.0.1", 0))
-        base = s.getsockname()[1]  # taken while we hold it: sessions must skip it
+        base = s.getsockname()[1]
+        if base + 2 < 65536 and port_free("127.0.0.1", base + 1) and port_free("127.0.0.1", base + 2):
+            break
+        s.close()
+    with s:  # taken while we hold it: sessions must skip it
         with make_client(viser=True, viser_port=base, max_sessions=3) as c:
-            ports = [c.post("/api/sessions", json={"scenario": SMALL}).json()["viser_port"] for _ in range(2)]
+            answers = [c.post("/api/sessions", json={"scenario": SMALL}) for _ in range(2)]
+            assert all(a.status_code == 201 for a in answers), [a.text for a in answers]
+            ports = [a.json()["viser_port"] for a in answers]
             assert base not in ports and all(base < p < base + 3 for p in ports)
 
 

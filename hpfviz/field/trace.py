@@ -213,12 +213,17 @@ def pollock_trace(rt, domain, goal_cells, h, start, goal, *, max_cells: int | No
     four times the domain's cell count."""
     rt, domain, goal_cells = _check(rt, domain, goal_cells)
     budget = int(4 * domain.sum() + 16) if max_cells is None else int(max_cells)
-    pts = np.zeros((budget * SUBSTEPS + 2, 2))
-    cells = np.zeros((budget + 1, 2), dtype=np.int64)
-    faces = np.zeros(budget + 1, dtype=np.int64)
-    times = np.zeros(budget + 1)
-    st, c, npt, _, _, length, _, _ = _pollock(rt, domain, goal_cells, float(h), float(start[0]), float(start[1]),
-                                           float(goal[0]), float(goal[1]), budget, True, pts, cells, faces, times)
+    args = (rt, domain, goal_cells, float(h), float(start[0]), float(start[1]), float(goal[0]), float(goal[1]),
+            budget)
+    # a first pass counts the cells (the path does not depend on what is kept), so the buffers
+    # are sized to the path, not to the budget (16 M points for a 1024^2 grid)
+    c = _pollock(*args, False, np.zeros((1, 2)), np.zeros((1, 2), dtype=np.int64), np.zeros(1, dtype=np.int64),
+                 np.zeros(1))[1]
+    pts = np.zeros((c * SUBSTEPS + 2, 2))
+    cells = np.zeros((c + 1, 2), dtype=np.int64)
+    faces = np.zeros(c + 1, dtype=np.int64)
+    times = np.zeros(c + 1)
+    st, c, npt, _, _, length, _, _ = _pollock(*args, True, pts, cells, faces, times)
     return PollockTrace(points=pts[:npt].copy(), cells=cells[:c].copy(), exit_faces=faces[:c].copy(),
                         times=times[:c].copy(), status=STATUS[int(st)], length=float(length))
 

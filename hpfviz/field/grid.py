@@ -84,6 +84,22 @@ def inflate_shape(shape: Shape, d: float) -> Shape:
     return Polygon(tuple(map(tuple, v + d * dirs / n * np.sqrt(2.0))))
 
 
+def cell_box(s: Shape, grid: Grid) -> tuple[int, int, int, int] | None:
+    """The cells ``(i0, i1, j0, j1)`` (inclusive) whose centres may lie in ``s``: those of its
+    bounding box; None when it misses the grid.  The bounds are clipped to just outside the grid
+    first, so a huge (or infinite) shape cannot overflow the integer conversion."""
+    h = grid.resolution
+    x0, y0, x1, y1 = s.bounds
+    u0, v0, u1, v1 = (float(np.clip(v / h, -2.0, max(grid.nx, grid.ny) + 2.0)) for v in (x0, y0, x1, y1))
+    i0 = max(0, int(np.floor(u0 - 0.5)))
+    i1 = min(grid.nx - 1, int(np.ceil(u1 - 0.5)))
+    j0 = max(0, int(np.floor(v0 - 0.5)))
+    j1 = min(grid.ny - 1, int(np.ceil(v1 - 0.5)))
+    if i1 < i0 or j1 < j0:
+        return None
+    return i0, i1, j0, j1
+
+
 def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarray:
     """Occupancy ``(ny, nx)`` bool, True = blocked, by the rule in the module docstring.
 
@@ -94,16 +110,10 @@ def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarr
     h = grid.resolution
     for raw in shapes:
         s = inflate_shape(raw, inflate)
-        # bounds clipped to just outside the grid first: a huge (or infinite) shape must not
-        # overflow the integer conversion
-        x0, y0, x1, y1 = s.bounds
-        u0, v0, u1, v1 = (float(np.clip(v / h, -2.0, max(grid.nx, grid.ny) + 2.0)) for v in (x0, y0, x1, y1))
-        i0 = max(0, int(np.floor(u0 - 0.5)))
-        i1 = min(grid.nx - 1, int(np.ceil(u1 - 0.5)))
-        j0 = max(0, int(np.floor(v0 - 0.5)))
-        j1 = min(grid.ny - 1, int(np.ceil(v1 - 0.5)))
-        if i1 < i0 or j1 < j0:
+        box = cell_box(s, grid)
+        if box is None:
             continue
+        i0, i1, j0, j1 = box
         xs = (np.arange(i0, i1 + 1) + 0.5) * h
         ys = (np.arange(j0, j1 + 1) + 0.5) * h
         px, py = np.meshgrid(xs, ys)
@@ -111,6 +121,7 @@ def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarr
         if inside.any():
             blocked[j0 : j1 + 1, i0 : i1 + 1] |= inside
         else:
+            x0, y0, x1, y1 = s.bounds
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
             if 0 <= cx < grid.width and 0 <= cy < grid.height:
                 blocked[int(cy / h), int(cx / h)] = True

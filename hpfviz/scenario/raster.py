@@ -23,25 +23,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..field.geometry import Circle, Polygon, Rect, Shape
-from ..field.grid import Grid, inflate_shape
+from ..field.grid import Grid, cell_box, inflate_shape
 
 #: A centre this close [m] to a polygon edge is on it (as in ``Polygon.contains``).
 EDGE_TOL = 1e-12
-
-
-def _bbox(s: Shape, grid: Grid) -> tuple[int, int, int, int] | None:
-    """Cell index box ``(i0, i1, j0, j1)`` (inclusive) tested for ``s``, exactly as the
-    reference rasteriser picks it; None when it misses the grid."""
-    h = grid.resolution
-    x0, y0, x1, y1 = s.bounds
-    u0, v0, u1, v1 = (float(np.clip(v / h, -2.0, max(grid.nx, grid.ny) + 2.0)) for v in (x0, y0, x1, y1))
-    i0 = max(0, int(np.floor(u0 - 0.5)))
-    i1 = min(grid.nx - 1, int(np.ceil(u1 - 0.5)))
-    j0 = max(0, int(np.floor(v0 - 0.5)))
-    j1 = min(grid.ny - 1, int(np.ceil(v1 - 0.5)))
-    if i1 < i0 or j1 < j0:
-        return None
-    return i0, i1, j0, j1
 
 
 def _centres(i0: int, i1: int, h: float) -> np.ndarray:
@@ -55,7 +40,7 @@ def raster_work(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> int:
     work = grid.nx * grid.ny
     for raw in shapes:
         s = inflate_shape(raw, inflate)
-        box = _bbox(s, grid)
+        box = cell_box(s, grid)
         if box is None:
             continue
         i0, i1, j0, j1 = box
@@ -79,7 +64,7 @@ def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarr
     spans: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # circle rows: (row, first, end)
     for raw in shapes:
         s = inflate_shape(raw, inflate)
-        box = _bbox(s, grid)
+        box = cell_box(s, grid)
         if box is None:
             continue
         i0, i1, j0, j1 = box

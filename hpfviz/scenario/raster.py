@@ -29,6 +29,19 @@ from ..field.grid import Grid, cell_box, inflate_shape
 EDGE_TOL = 1e-12
 
 
+def _beside(idx, w1, w2, c1, dw, dc, walk, cross):
+    """Edges ``idx`` met by the grid lines ``walk`` (centre coordinates along the walking axis,
+    within EDGE_TOL of the edge's span): ``(edge, line, cell)`` for the two cells of ``cross``
+    beside each intersection.  ``w1, w2`` the edges' end coordinates along the walk, ``c1`` the
+    start across it, ``dw, dc`` their extents."""
+    lo = np.searchsorted(walk, np.minimum(w1[idx], w2[idx]) - EDGE_TOL, "left")
+    hi = np.searchsorted(walk, np.maximum(w1[idx], w2[idx]) + EDGE_TOL, "right")
+    ee, ll = _pairs(lo, hi)
+    ee = idx[ee]
+    k = np.searchsorted(cross, c1[ee] + (walk[ll] - w1[ee]) * dc[ee] / dw[ee], "left")
+    return np.concatenate([ee, ee]), np.concatenate([ll, ll]), np.concatenate([k - 1, k])
+
+
 def _centres(i0: int, i1: int, h: float) -> np.ndarray:
     return (np.arange(i0, i1 + 1) + 0.5) * h
 
@@ -166,33 +179,14 @@ def _polygon_mask(p: Polygon, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     dx, dy = x2 - x1, y2 - y1
     steep = (np.abs(dy) >= np.abs(dx)) & ((dx != 0) | (dy != 0))
     shallow = np.abs(dy) < np.abs(dx)
-    cand_e, cand_i, cand_j = [], [], []
+    cands = []  # (edge, column, row) arrays
     if steep.any():  # walk the rows, two columns beside the intersection
-        idx = np.flatnonzero(steep)
-        lo = np.searchsorted(ys, np.minimum(y1[idx], y2[idx]) - EDGE_TOL, "left")
-        hi = np.searchsorted(ys, np.maximum(y1[idx], y2[idx]) + EDGE_TOL, "right")
-        ee, jj = _pairs(lo, hi)
-        ee = idx[ee]
-        xi = x1[ee] + (ys[jj] - y1[ee]) * dx[ee] / dy[ee]
-        kk = np.searchsorted(xs, xi, "left")
-        for off in (-1, 0):
-            cand_e.append(ee)
-            cand_i.append(kk + off)
-            cand_j.append(jj)
+        ee, jj, ii = _beside(np.flatnonzero(steep), y1, y2, x1, dy, dx, ys, xs)
+        cands.append((ee, ii, jj))
     if shallow.any():  # walk the columns, two rows beside the intersection
-        idx = np.flatnonzero(shallow)
-        lo = np.searchsorted(xs, np.minimum(x1[idx], x2[idx]) - EDGE_TOL, "left")
-        hi = np.searchsorted(xs, np.maximum(x1[idx], x2[idx]) + EDGE_TOL, "right")
-        ee, ii = _pairs(lo, hi)
-        ee = idx[ee]
-        yi = y1[ee] + (xs[ii] - x1[ee]) * dy[ee] / dx[ee]
-        kk = np.searchsorted(ys, yi, "left")
-        for off in (-1, 0):
-            cand_e.append(ee)
-            cand_i.append(ii)
-            cand_j.append(kk + off)
-    if cand_e:
-        ee, ii, jj = (np.concatenate(c) for c in (cand_e, cand_i, cand_j))
+        cands.append(_beside(np.flatnonzero(shallow), x1, x2, y1, dx, dy, xs, ys))
+    if cands:
+        ee, ii, jj = (np.concatenate(c) for c in zip(*cands, strict=True))
         ok = (ii >= 0) & (ii < nc) & (jj >= 0) & (jj < nr)
         ee, ii, jj = ee[ok], ii[ok], jj[ok]
         px, py = xs[ii], ys[jj]

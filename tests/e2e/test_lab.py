@@ -113,7 +113,8 @@ def canvas_color_count(page, rgb, tol=40) -> int:
              return n; }""", [*rgb, tol])
 
 
-def test_draw_run_and_bad_input(server, browser):
+def open_lab(server, browser):
+    """A new session's page with the 3D scene, its field solved: ``(page, page errors)``."""
     page = browser.new_page(viewport={"width": 800, "height": 600})
     errors = []
     page.on("pageerror", lambda e: errors.append(str(e)))
@@ -122,6 +123,11 @@ def test_draw_run_and_bad_input(server, browser):
     # software WebGL in the iframe does not stall the editor's pointer events
     page.goto(server + "/?viser_host=localhost")
     page.wait_for_function("document.querySelector('#status').textContent.includes('field rev 0')", timeout=90_000)
+    return page, errors
+
+
+def test_draw_run_and_bad_input(server, browser):
+    page, errors = open_lab(server, browser)
     field0 = api(server, page, "/field?size=20")
     assert field0["revision"] == 0
 
@@ -281,12 +287,7 @@ def test_an_edit_made_on_a_stale_revision_shows_the_current_scenario(server, bro
 def test_classic_planners_in_the_page(server, browser):
     """The page's "classic planners" toggle: A*, Theta* and RRT-Connect paths on the canvas in
     their own colours, their rows in a table, re-planned after an edit, gone when switched off."""
-    page = browser.new_page(viewport={"width": 800, "height": 600})
-    errors = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.set_default_timeout(60_000)
-    page.goto(server + "/?viser_host=localhost")
-    page.wait_for_function("document.querySelector('#status').textContent.includes('field rev 0')", timeout=90_000)
+    page, errors = open_lab(server, browser)
     astar = (255, 160, 0)
     assert canvas_color_count(page, astar, tol=30) == 0
     page.check("#classic")

@@ -3,8 +3,10 @@
 Teaches: read a MovingAI benchmark map and its .scen (y runs downwards there; hpfviz converts
 to y up), build a scenario from one .scen line, and run a batch study of several lines: success
 and collision rates and the ratio of the HPF path length to the grid-optimal length.  Uses the
-real maps in ../shared/maps when present, else a small generated map.  (Slot 11 is the live
-viser lab example.)
+40 x 40 MovingAI-style map shipped in tests/data (22 % random blocks, one-cell passages).  With
+the default gains, chosen per query from the exact kinematic path (docs/scaling.md), the kinematic
+robot arrives; NADF at the same gain has the inertia to overshoot one-cell corridors.  (Slot 11
+is the live viser lab example.)
 
 Teaches also: a batch over several processes needs the script's ``if __name__ == "__main__":`` guard.
 
@@ -21,22 +23,17 @@ from hpfviz.scenario.maps import load_map, scenario_from_scen
 def main():
     quick, out = example_args(__doc__)
 
-    shared = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
-    if (shared / "random-32-32-20.map").is_file():
-        map_path, scen_path = shared / "random-32-32-20.map", shared / "random-32-32-20-random-1.scen"
-    else:  # a 16 x 16 map with a few walls and its own .scen
-        rows = ["." * 16] * 16
-        rows[5], rows[10] = "@" * 11 + "." * 5, "." * 5 + "@" * 11
-        map_path, scen_path = out / "walls.map", out / "walls.scen"
-        map_path.write_text("type octile\nheight 16\nwidth 16\nmap\n" + "\n".join(rows) + "\n")
-        scen_path.write_text("version 1\n0\twalls.map\t16\t16\t1\t1\t14\t14\t30.0\n0\twalls.map\t16\t16\t2\t14\t13\t1\t25.0\n")
+    data = Path(__file__).resolve().parents[1] / "tests" / "data"
+    map_path, scen_path = data / "random-40-40-22.map", data / "random-40-40-22.scen"
 
     occ = load_map(map_path)
     print(occ.summary())
     # grid cells of 1/3 m: an odd subdivision keeps the .scen cell centres at grid-cell centres
     sc = scenario_from_scen(map_path, scen_path, 0, resolution=1 / 3, field={"inflate": 0.2})
-    p = plan(sc, ["kinematic", "nadf"], {"K": 5.0}, scen=str(scen_path), limit=3 if quick else 40,
+    p = plan(sc, ["kinematic", "nadf"], {}, scen=str(scen_path), limit=3 if quick else 40,
              duration=60.0 if quick else 300.0)
+    for note in p.notes:
+        print("note:", note)
     study = run_batch(p, workers=1 if quick else None, progress=not quick)
     for s in study.summary.values():
         print(s.line())

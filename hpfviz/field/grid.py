@@ -100,6 +100,15 @@ def cell_box(s: Shape, grid: Grid) -> tuple[int, int, int, int] | None:
     return i0, i1, j0, j1
 
 
+def boxed_shapes(shapes, grid: Grid, inflate: float = 0.0):
+    """``(inflated shape, cell_box)`` for every shape whose box meets the grid."""
+    for raw in shapes:
+        s = inflate_shape(raw, inflate)
+        box = cell_box(s, grid)
+        if box is not None:
+            yield s, box
+
+
 def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarray:
     """Occupancy ``(ny, nx)`` bool, True = blocked, by the rule in the module docstring.
 
@@ -108,12 +117,7 @@ def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarr
     """
     blocked = np.zeros(grid.shape, dtype=bool)
     h = grid.resolution
-    for raw in shapes:
-        s = inflate_shape(raw, inflate)
-        box = cell_box(s, grid)
-        if box is None:
-            continue
-        i0, i1, j0, j1 = box
+    for s, (i0, i1, j0, j1) in boxed_shapes(shapes, grid, inflate):
         xs = (np.arange(i0, i1 + 1) + 0.5) * h
         ys = (np.arange(j0, j1 + 1) + 0.5) * h
         px, py = np.meshgrid(xs, ys)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..field.geometry import Circle, Polygon, Rect, Shape
-from ..field.grid import Grid, cell_box, inflate_shape
+from ..field.grid import Grid, boxed_shapes
 
 #: A centre this close [m] to a polygon edge is on it (as in ``Polygon.contains``).
 EDGE_TOL = 1e-12
@@ -51,12 +51,7 @@ def raster_work(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> int:
     rows of circles), counted in ``O(vertices)`` without rasterising."""
     h = grid.resolution
     work = grid.nx * grid.ny
-    for raw in shapes:
-        s = inflate_shape(raw, inflate)
-        box = cell_box(s, grid)
-        if box is None:
-            continue
-        i0, i1, j0, j1 = box
+    for s, (i0, i1, j0, j1) in boxed_shapes(shapes, grid, inflate):
         if isinstance(s, Circle):
             work += j1 - j0 + 1
         elif isinstance(s, Polygon):
@@ -75,12 +70,7 @@ def rasterize(shapes: list[Shape], grid: Grid, inflate: float = 0.0) -> np.ndarr
     blocked = np.zeros(grid.shape, dtype=bool)
     h = grid.resolution
     spans: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # circle rows: (row, first, end)
-    for raw in shapes:
-        s = inflate_shape(raw, inflate)
-        box = cell_box(s, grid)
-        if box is None:
-            continue
-        i0, i1, j0, j1 = box
+    for s, (i0, i1, j0, j1) in boxed_shapes(shapes, grid, inflate):
         xs, ys = _centres(i0, i1, h), _centres(j0, j1, h)
         if isinstance(s, Rect):
             bx0, by0, bx1, by1 = s.bounds

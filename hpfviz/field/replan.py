@@ -29,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import UserError
+from .deferred import Deferred, defer
 from .engine import Field, solve
 from .gmg import HierarchyCache
 from .grid import Grid, disk_cells
@@ -69,10 +70,13 @@ def goal_reachable(mask: BoolGrid, grid: Grid, start: tuple[float, float], goal:
 
 @dataclass(frozen=True)
 class Replan:
-    """One re-solve: the new ``field`` (None when the goal is cut off) and its wall time [ms]."""
+    """One re-solve: the new ``field`` (None when the goal is cut off) and its wall time [ms];
+    ``deferred`` the pending flatness remedy of ``field`` (:class:`~hpfviz.field.deferred.Deferred`)
+    when ``defer_remedy`` left one: ``field`` is then the field before it, else the final field."""
 
     field: Field | None
     ms: float
+    deferred: Deferred | None = None
 
 
 class Replanner:
@@ -83,33 +87,53 @@ class Replanner:
     solved for, before its terminal cells were cleared (default ``field.blocked``)."""
 
     def __init__(self, field: Field, mask: BoolGrid | None = None, **options: Any):
-        self.field = field
+        self._field = field
+        self._deferred: Deferred | None = None
         self.options = options
         self.radius = float(field.terminal_radius)
         self.goal = (float(field.goal[0]), float(field.goal[1]))
         self._mask: BoolGrid = np.asarray(field.blocked if mask is None else mask, dtype=bool).copy()
         self.hierarchy = HierarchyCache()
 
+    @property
+    def field(self) -> Field:
+        """The current field, its flatness remedy applied (a deferred one runs now)."""
+        if self._deferred is not None:
+            self._field = self._deferred.apply()
+            self._deferred = None
+        return self._field
+
     def changed(self, blocked: BoolGrid) -> bool:
         """Whether ``blocked`` differs from the mask of the last solve (terminal cells included)."""
         return not np.array_equal(np.asarray(blocked, dtype=bool), self._mask)
 
-    def resolve(self, blocked: BoolGrid, start: tuple[float, float]) -> Replan:
+    def resolve(self, blocked: BoolGrid, start: tuple[float, float], defer_remedy: bool = False) -> Replan:
         """The field on ``blocked`` from ``start`` [m] to the goal, warm-started from the current
-        field; ``Replan(None, ms)`` when the goal is cut off from ``start``."""
+        field; ``Replan(None, ms)`` when the goal is cut off from ``start``.  ``defer_remedy``:
+        the flatness remedy waits until :meth:`Deferred.apply` or :attr:`field` asks for it
+        (:mod:`hpfviz.field.deferred`)."""
         t0 = time.perf_counter()
-        grid = self.field.grid
+        grid = self._field.grid
         blocked = np.asarray(blocked, dtype=bool)
         self._mask = blocked.copy()
         mask = plan_mask(blocked, grid, start, self.goal, self.radius)
         if not goal_reachable(mask, grid, start, self.goal, self.radius):
             return Replan(None, 1e3 * (time.perf_counter() - t0))
-        options = {"bc": self.field.bc, "terminal_radius": self.radius, "regions": self.field.regions,
+        old = self._field  # its potential is the warm start; a pending remedy of it is dropped
+        options = {"bc": old.bc, "terminal_radius": self.radius, "regions": old.regions,
                    "hierarchy": self.hierarchy, **self.options}
+        if defer_remedy and options.get("flatness", "relative") == "relative":
+            options["flatness"] = "none"
+        else:
+            defer_remedy = False
         try:
-            new = solve(mask, grid, start, self.goal, warm=self.field, **options)
+            new = solve(mask, grid, start, self.goal, warm=old, **options)
         except UserError:  # the robot's cells overlap the goal's: keep the first start as the source
-            new = solve(plan_mask(blocked, grid, self.field.start, self.goal, self.radius), grid, self.field.start,
-                        self.goal, warm=self.field, **options)
-        self.field = new
-        return Replan(new, 1e3 * (time.perf_counter() - t0))
+            new = solve(plan_mask(blocked, grid, old.start, self.goal, self.radius), grid, old.start,
+                        self.goal, warm=old, **options)
+        self._field = new
+        self._deferred = d = defer(new) if defer_remedy else None
+        if d is not None and not d.pending:
+            new, self._deferred = d.apply(), None
+            self._field = new
+        return Replan(new, 1e3 * (time.perf_counter() - t0), d if self._deferred is not None else None)

@@ -40,6 +40,7 @@ import numpy.typing as npt
 from ..control.base import Controller
 from ..errors import UserError
 from ..field.contracts import FaceFluxField, as_guidance_field
+from ..field.deferred import Deferred
 from ..field.engine import Field, solve, solve_field
 from ..field.geometry import Shape
 from ..field.grid import Grid, rasterize
@@ -52,6 +53,11 @@ from .stepper import Stepper
 
 FloatArray = npt.NDArray[np.float64]
 BoolGrid = npt.NDArray[np.bool_]
+
+
+DEFER_REMEDY = True
+"""Re-plans leave the flatness remedy pending until guidance is read where it matters
+(:mod:`hpfviz.field.deferred`); the run is the same either way, only faster."""
 
 
 class _SensorSpec(Protocol):
@@ -89,6 +95,37 @@ def _solve_on(scenario: Any, grid: Grid, mask: BoolGrid, start: tuple[float, flo
                  regions=tuple(getattr(spec, "regions", ()) or ()))
 
 
+class DeferredGuidance(GridGuidance):
+    """The guidance of a re-planned field whose flatness remedy is pending
+    (:class:`hpfviz.field.deferred.Deferred`): the raw field's, until a point falls in a cell the
+    remedy may change; then ``complete()`` runs the remedy (and installs the full field's sampler
+    in the run) and that point and every later one read the remedied field.  The guidance read
+    is the remedied field's at every point."""
+
+    def __init__(self, deferred: Deferred, complete: Callable[[], GridGuidance]):
+        super().__init__(deferred.raw)
+        assert deferred.touched is not None
+        self.touched = deferred.touched
+        self._complete = complete
+        self._full: GridGuidance | None = None
+
+    def _cell_touched(self, x: float, y: float) -> bool:
+        """Whether the cell the sampler reads at (x, y) [m] is one the remedy may change (the
+        cell choice of :func:`hpfviz.field.sampling.sample_rt`)."""
+        fx, fy = x * self.ih, y * self.ih
+        fx = 0.0 if not fx > 0.0 else min(fx, float(self.nx))
+        fy = 0.0 if not fy > 0.0 else min(fy, float(self.ny))
+        return bool(self.touched[min(int(fy), self.ny - 1), min(int(fx), self.nx - 1)])
+
+    def guidance(self, points: npt.ArrayLike, t: float | None = None, unit: bool = False) -> np.ndarray:
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        if self._full is None and any(self._cell_touched(float(x), float(y)) for x, y in p[:, :2]):
+            self._full = self._complete()
+        if self._full is not None:
+            return self._full.guidance(p, t=t, unit=unit)
+        return super().guidance(p, t=t, unit=unit)
+
+
 class SensedStepper(Stepper):
     """The RK4 loop with scans, belief updates and re-solves before each step (module doc)."""
 
@@ -112,6 +149,7 @@ class SensedStepper(Stepper):
         self.diffs: list[BeliefDiff] = []
         self._scans = 1 if lidar is not None else 0  # the scan at t = 0 was cast when the first field was solved
         self._replans_due = 1
+        self.defer_remedy = DEFER_REMEDY
         self._names = tuple(ctx.model.state_names)
         super().__init__(ctx, record_every=record_every, on_step=on_step)
         if unreachable_at_start and not self.done:
@@ -149,24 +187,43 @@ class SensedStepper(Stepper):
     def _replan(self, mask: BoolGrid) -> None:
         ctx = self.ctx
         p = self.x[0, :2]
-        r = self.replanner.resolve(mask, (float(p[0]), float(p[1])))
+        r = self.replanner.resolve(mask, (float(p[0]), float(p[1])), defer_remedy=self.defer_remedy)
         if r.field is None:
             if not self.world.movers:
                 self._cut_off(self.t)
             return
         self.replan_times.append(self.t)
         self.resolve_ms.append(r.ms)
-        field = as_guidance_field(r.field)
-        ctx.field = field
-        ctx.sampler = GridGuidance(field) if isinstance(field, FaceFluxField) else field
+        if r.deferred is not None:
+            # the raw field's guidance where the remedy changes nothing; the rest point lies in
+            # the goal cells, which the remedy leaves alone (hpfviz.field.deferred)
+            ctx.field = r.field
+            ctx.sampler = DeferredGuidance(r.deferred, self._complete_remedy)
+        else:
+            self._follow(r.field)
         ctx.taper_goal = np.asarray(r.field.equilibrium, dtype=float)
         self._first = ctx.deriv(self.t, self.x)  # the controller follows the new field from this step on
+
+    def _follow(self, f: Field) -> GridGuidance | None:
+        field = as_guidance_field(f)
+        self.ctx.field = field
+        sampler = GridGuidance(field) if isinstance(field, FaceFluxField) else None
+        self.ctx.sampler = field if sampler is None else sampler
+        return sampler
+
+    def _complete_remedy(self) -> GridGuidance:
+        """Run the pending flatness remedy of the current field and follow the full field."""
+        sampler = self._follow(self.replanner.field)
+        assert sampler is not None
+        return sampler
 
     def _cut_off(self, t: float) -> None:
         self._finish("unreachable", {"kind": "unreachable", "t": t, "position": self.x[0, :2].tolist()})
 
     # -- the result ----------------------------------------------------------------------
     def result(self) -> SimResult:
+        if isinstance(self.ctx.sampler, DeferredGuidance):  # the metrics read the full field
+            self._follow(self.replanner.field)
         res = super().result()
         ms = np.asarray(self.resolve_ms, dtype=float)
         b = self.belief

@@ -279,3 +279,46 @@ def test_replan_hz_is_validated():
     for bad in (0, -1, 1000):
         with pytest.raises(ValidationError, match="replan_hz"):
             Scenario.model_validate({**base, "field": {"replan_hz": bad}})
+
+
+# ----------------------------------------------------------- the flatness remedy on first use
+def paper_room_sensed(n: int) -> Scenario:
+    d = json.loads(load_scenario("paper-room").model_dump_json())
+    h = d["world"]["width"] / n
+    d["world"]["resolution"] = h
+    d["field"]["inflate"] = 1.5 * h
+    d["sensor"] = {"kind": "lidar", "range": 3.0, "rays": 180, "rate_hz": 10.0}
+    return Scenario.model_validate(d)
+
+
+@pytest.mark.parametrize("case", ["sensor-office", "paper-room-nadf", "layout"])
+def test_a_deferred_flatness_remedy_leaves_the_run_unchanged(monkeypatch, case):
+    """Re-plans leave the remedy pending (hpfviz.field.deferred); the run must be the one with
+    every re-plan remedied at once, bit for bit."""
+    import hpfviz.field.deferred as deferred
+    import hpfviz.sim.sensed as sensed
+
+    if case == "sensor-office":
+        sc, ctrl, duration = load_scenario("sensor-office"), KIN, 40.0
+    elif case == "paper-room-nadf":  # the robot reaches its goal: its re-plans are flat far away
+        sc, ctrl, duration = paper_room_sensed(64), ("nadf", {"scaling": "unit"}), 60.0
+    else:
+        sc, ctrl, duration = layout(11, 6), KIN, 20.0
+    applied = []
+    real = deferred.remedied
+    monkeypatch.setattr(deferred, "remedied", lambda raw: applied.append(1) or real(raw))
+    runs = {}
+    for flag in (False, True):
+        monkeypatch.setattr(sensed, "DEFER_REMEDY", flag)
+        applied.clear()
+        runs[flag] = (simulate(sc, *ctrl, duration=duration), len(applied))
+    (a, _), (b, n_applied) = runs[False], runs[True]
+    assert a.metrics["replans"] >= 3
+    np.testing.assert_array_equal(a.states, b.states)
+    np.testing.assert_array_equal(a.controls, b.controls)
+    assert a.events == b.events and a.status == b.status
+    assert a.history.replan_times == b.history.replan_times
+    drop = ("resolve_ms_median", "resolve_ms_p95")
+    same = [k for k in a.metrics if k not in drop]
+    assert [a.metrics[k] for k in same] == [b.metrics[k] for k in same]
+    assert n_applied < a.metrics["replans"]  # most remedies were never needed

@@ -1,0 +1,108 @@
+"""The flatness remedy on first use: a re-planned field whose nested solves wait until guidance
+is read where they would change it.
+
+A re-plan solves the field from the robot's position, so the robot starts every new field where
+it is steepest; the flatness remedy (:mod:`hpfviz.field.flatness`) only changes the faces of
+cells whose potential is flat to ``THETA``: dead ends, side rooms, and, when the robot is near
+the goal, most of the rest of the world.  Until the next re-plan (a tenth of a second later at
+10 Hz) the robot rarely reads any of them, yet their nested solves are most of a re-solve's cost.
+
+:func:`defer` takes a field solved with ``flatness="none"`` and returns a :class:`Deferred`:
+the raw field, the cells whose guidance the remedy may change (``touched``), and
+:meth:`Deferred.apply`, which runs the remedy and returns the field that a solve with
+``flatness="relative"`` returns (the same faces, descent and stats, bit for bit; only the solve
+time differs).  Guidance read outside ``touched`` is the same in both fields, so a reader that
+checks ``touched`` first and calls :meth:`Deferred.apply` when it would read inside gets exactly
+the remedied guidance (:class:`hpfviz.sim.sensed.DeferredGuidance`).
+
+Which cells the remedy can change: the faces that touch an unresolved cell (every nested level
+lies inside the first level's unresolved set), hence the per-cell face values of those cells and
+of their face neighbours; and, through the push-out values of cells off the domain, the cells
+around those.  ``touched`` is the unresolved set grown by ``MARGIN`` cells in every direction
+(8-connected), one more than that reach.  When it meets the start or goal cells (whose values
+and launch vector mix several faces, and the goal's rest point), :func:`defer` applies the
+remedy at once.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy import ndimage
+
+from ._types import BoolArray
+from .engine import Field, magnitudes
+from .flatness import relative_faces, resolved_cells
+from .sampling import build_faces, centre_values, face_flux
+
+MARGIN = 3
+"""Cells [count] added around the unresolved set: two reach the remedy's effect, one is spare."""
+
+
+def unresolved(field: Field) -> BoolArray:
+    """The cells the flatness remedy re-solves at its first level (bool (ny, nx)): domain cells,
+    not held, with every face difference below ``THETA`` of the potential's range."""
+    prob = field.problem
+    assert prob is not None, "the flatness remedy needs the field's problem"
+    W = np.where(prob.domain, field.potential, 0.0)
+    ok = resolved_cells(W, prob.domain, prob.cx, prob.cy, prob.wall_c, prob.wall_value, 1.0)
+    out: BoolArray = prob.domain & ~ok & ~(prob.fixed & prob.domain)
+    return out
+
+
+def remedied(raw: Field) -> Field:
+    """The field a ``flatness="relative"`` solve gives, from the same solve with ``flatness="none"``."""
+    t0 = time.perf_counter()
+    prob = raw.problem
+    assert prob is not None, "the flatness remedy needs the field's problem"
+    h = raw.grid.resolution
+    Fx, Fy = face_flux(raw.potential, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
+    Fx, Fy, levels = relative_faces(prob, raw.potential, Fx, Fy, method="direct")
+    if levels == 0:
+        return raw
+    faces = build_faces(Fx, Fy, prob.domain, raw.start_cells & prob.fixed, raw.goal_cells, raw.goal, h)
+    descent = centre_values(faces)
+    inner = prob.domain & ~raw.goal_cells
+    mag = magnitudes(descent, inner) if inner.any() else np.zeros(1)
+    stats = replace(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=int((mag == 0).sum()),
+                    min_descent=float(mag.min()))
+    info = replace(raw.info, solve_s=raw.info.solve_s + time.perf_counter() - t0)
+    cache = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}
+    return replace(raw, faces=faces, descent=descent, stats=stats, info=info, _cache=cache)
+
+
+@dataclass
+class Deferred:
+    """A raw field and its pending flatness remedy (module doc).  ``touched`` None: nothing to
+    remedy, ``raw`` is final."""
+
+    raw: Field
+    touched: BoolArray | None
+    _full: Field | None = None
+
+    @property
+    def pending(self) -> bool:
+        return self._full is None and self.touched is not None
+
+    def apply(self) -> Field:
+        """The remedied field (computed once)."""
+        if self.touched is None:
+            return self.raw
+        if self._full is None:
+            self._full = remedied(self.raw)
+        return self._full
+
+
+def defer(raw: Field) -> Deferred:
+    """The pending remedy of ``raw`` (solved with ``flatness="none"``); applied at once when its
+    reach meets the terminal cells."""
+    D = unresolved(raw)
+    if not D.any():
+        return Deferred(raw, None)
+    touched: BoolArray = ndimage.maximum_filter(D, size=2 * MARGIN + 1, mode="constant", cval=False)
+    d = Deferred(raw, touched)
+    if (touched & (raw.start_cells | raw.goal_cells)).any():
+        d.apply()
+    return d

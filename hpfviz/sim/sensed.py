@@ -45,6 +45,7 @@ from ..field.engine import Field, solve, solve_field
 from ..field.geometry import Shape
 from ..field.grid import Grid, rasterize
 from ..field.replan import Replanner, goal_reachable, plan_mask
+from ..field.sampling import sample_rt
 from ..robots import MODELS
 from ..sensing import Belief, BeliefDiff, LidarSpec, WorldGeometry, cast
 from .context import Context, GridGuidance, Slip, resolve_controller
@@ -118,12 +119,17 @@ class DeferredGuidance(GridGuidance):
         return bool(self.touched[min(int(fy), self.ny - 1), min(int(fx), self.nx - 1)])
 
     def guidance(self, points: npt.ArrayLike, t: float | None = None, unit: bool = False) -> np.ndarray:
-        p = np.atleast_2d(np.asarray(points, dtype=float))
-        if self._full is None and any(self._cell_touched(float(x), float(y)) for x, y in p[:, :2]):
+        if self._full is None:
+            p = points if isinstance(points, np.ndarray) and points.ndim == 2 else np.atleast_2d(points)
+            if len(p) == 1 and not unit:  # the single-robot loop: 4 calls per step
+                x, y = float(p[0, 0]), float(p[0, 1])
+                if not self._cell_touched(x, y):
+                    gx, gy = sample_rt(self.d, self.ih, x, y)
+                    return np.array([[gx, gy]])
+            if not any(self._cell_touched(float(x), float(y)) for x, y in np.asarray(p, dtype=float)[:, :2]):
+                return super().guidance(p, t=t, unit=unit)
             self._full = self._complete()
-        if self._full is not None:
-            return self._full.guidance(p, t=t, unit=unit)
-        return super().guidance(p, t=t, unit=unit)
+        return self._full.guidance(points, t=t, unit=unit)
 
 
 class SensedStepper(Stepper):

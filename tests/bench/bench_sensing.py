@@ -75,12 +75,15 @@ def resolve_bench(n: int) -> None:
     first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal, terminal_radius=radius)
     reuse = Replanner(first, mask=first_mask)
     rebuild = Replanner(first, mask=first_mask, hierarchy=None)
-    out: dict[str, list[tuple[float, float]]] = {"warm + reused hierarchy": [], "warm, hierarchy rebuilt": [],
-                                                  "cold": []}
+    deferred = Replanner(first, mask=first_mask)
+    out: dict[str, list[tuple[float, float]]] = {"as in a run (remedy deferred)": [], "warm + reused hierarchy": [],
+                                                  "warm, hierarchy rebuilt": [], "cold": []}
     for k, (mask, p) in enumerate(seq):
-        for label, rp in (("warm + reused hierarchy", reuse), ("warm, hierarchy rebuilt", rebuild)):
+        for label, rp, defer in (("as in a run (remedy deferred)", deferred, True),
+                                 ("warm + reused hierarchy", reuse, False),
+                                 ("warm, hierarchy rebuilt", rebuild, False)):
             w, c = time.perf_counter(), time.process_time()
-            rp.resolve(mask, p)
+            rp.resolve(mask, p, defer_remedy=defer)
             out[label].append((1e3 * (time.perf_counter() - w), 1e3 * (time.process_time() - c)))
         if k % 4 == 0:
             w, c = time.perf_counter(), time.process_time()
@@ -91,7 +94,7 @@ def resolve_bench(n: int) -> None:
     for label, v in out.items():
         a = np.asarray(v)
         wall_ms, cpu_ms = np.median(a[:, 0]), np.median(a[:, 1])
-        print(f"  {label:24} {wall_ms:7.1f} / {cpu_ms:6.1f}   p95 wall {np.percentile(a[:, 0], 95):7.1f}"
+        print(f"  {label:30} {wall_ms:7.1f} / {cpu_ms:6.1f}   p95 wall {np.percentile(a[:, 0], 95):7.1f}"
               f"   wall vs cold {wall_ms / cold_wall:.2f}")
     h = reuse.hierarchy
     print(f"  coarse solve built {h.built}, reused {h.reused} times;   target: warm median <= 15 ms")

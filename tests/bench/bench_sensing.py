@@ -138,6 +138,9 @@ def main(argv=None) -> int:
     from hpfviz.sim import simulate
 
     simulate(simulate_once, "kinematic", duration=1.0)  # the lidar's and the belief's kernels
+    # the compiled stepper's kernel (its first call compiles it when numba has no cache for this checkout)
+    simulate(simulate_once.model_copy(update={"sensor": None}), "nadf", {"scaling": "unit"}, duration=1.0,
+             engine="auto")
     if not args.skip_resolve:
         resolve_bench(args.n)
     run_bench(args.n, args.duration)

@@ -306,7 +306,7 @@ def test_a_deferred_flatness_remedy_leaves_the_run_unchanged(monkeypatch, case):
         sc, ctrl, duration = layout(11, 6), KIN, 20.0
     applied = []
     real = deferred.remedied
-    monkeypatch.setattr(deferred, "remedied", lambda raw: applied.append(1) or real(raw))
+    monkeypatch.setattr(deferred, "remedied", lambda *a: applied.append(1) or real(*a))
     runs = {}
     for flag in (False, True):
         monkeypatch.setattr(sensed, "DEFER_REMEDY", flag)

@@ -76,8 +76,9 @@ _CROSSED, _HIT, _CLEAR, _DIRTY, _CENTRE = 1, 2, 4, 8, 16
 #: layer of an oblique return can miss the cell its own probe point lies in, a one-cell hole in a
 #: wall that stays unknown (the probe cell has its record already) and that a robot heading for it
 #: (unknown = free) drives into.  Only with a margin below half a cell diagonal (the first-layer
-#: regime) or of at least PROBE_DEPTH + PROBE_CENTRE cells, where that centre, within that distance
-#: of the hit, lies inside the margin.
+#: regime) or of at least PROBE_DEPTH + PROBE_CENTRE cells, and there only for a return within the
+#: margin of that centre (an oblique ray's probe point lies up to PROBE_DEPTH / HEAD_ON cells
+#: beyond its return).
 PROBE_CENTRE = 0.35
 
 
@@ -187,7 +188,12 @@ def _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, nx, ny, h
                 claim[kq] = k
             nt = _touch(kq, _HIT, scratch, touched, nt)
             along = abs(qdx[k] * dy - qdy[k] * dx) <= 1e-9 * h  # probe point on the ray: a trusted depth
-            if along and _off_centre(ox + r * dx + qdx[k], oy + r * dy + qdy[k], kq, nx, h) <= PROBE_CENTRE * h:
+            # the probe point lies up to PROBE_DEPTH / HEAD_ON cells beyond the return along an oblique
+            # ray: beyond the first-layer regime the cell's centre must lie within the margin of the
+            # return itself, a point of the true surface
+            if (along and _off_centre(ox + r * dx + qdx[k], oy + r * dy + qdy[k], kq, nx, h) <= PROBE_CENTRE * h
+                    and (inflate < _HALF_DIAGONAL * h
+                         or _off_centre(ox + r * dx, oy + r * dy, kq, nx, h) <= inflate * (1.0 - 1e-9))):
                 scratch[kq] |= _CENTRE
     # 2. remembered hits: a probe cell hit gains one (or keeps its own); one passed through often enough loses it
     n0 = nt

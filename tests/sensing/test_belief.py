@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hpfviz.field.geometry import Circle, Polygon, Rect, signed_clearance
@@ -160,6 +160,10 @@ def test_noise_and_the_wall_tolerance():
 # ------------------------------------------------------------------- soundness (hypothesis)
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 10**6), inflate_cells=st.floats(math.sqrt(0.5), 3.0))
+# oblique returns whose probe point lay a cell beyond the surface, with a margin just above 0.85 cells
+@example(seed=257, inflate_cells=0.875)
+@example(seed=108, inflate_cells=0.86)
+@example(seed=200, inflate_cells=0.9)
 def test_never_marks_a_truly_free_cell_occupied(seed, inflate_cells):
     """Noise off, inflate >= half a cell diagonal: every occupied cell is blocked in the true mask."""
     rng = np.random.default_rng(seed)

@@ -65,6 +65,90 @@ def _prolong(x: FloatArray, e: FloatArray, agg: IntArray, alpha: float) -> None:
         x[i] += alpha * e[agg[i]]
 
 
+# -- the whole W-cycle as one compiled call ------------------------------------------------------
+# All graph levels in flat arrays: level k owns rows ``roff[k]:roff[k+1]`` of every per-unknown
+# array; ``indptr`` points into the flat ``off``, ``indices`` and ``agg`` hold flat row numbers
+# (``agg`` of a row: its aggregate's row in the next level).  Per row four work values: the
+# iterate ``X``, the right-hand side ``B`` (written by the finer level), the residual ``R`` and,
+# for the W-cycle's repeated solves at one level, ``ACC`` (their sum) and ``RA`` (its residual).
+
+
+@jit
+def _gs_rows(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, invd: FloatArray, x: FloatArray,
+             b: FloatArray, r0: int, r1: int, forward: bool) -> None:
+    for t in range(r1 - r0):
+        i = r0 + t if forward else r1 - 1 - t
+        s = b[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            s -= off[p] * x[indices[p]]
+        x[i] = s * invd[i]
+
+
+@jit
+def _residual_rows(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, diag: FloatArray, x: FloatArray,
+                   b: FloatArray, r: FloatArray, r0: int, r1: int) -> None:
+    for i in range(r0, r1):
+        s = b[i] - diag[i] * x[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            s -= off[p] * x[indices[p]]
+        r[i] = s
+
+
+@jit
+def _vsolve(k: int, b: FloatArray, roff: AnyIntArray, indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray,
+            diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, X: FloatArray, B: FloatArray,
+            R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
+    """One symmetric V-cycle at level ``k`` for the rows of ``b`` (``B`` or ``RA``) of that level
+    into ``X`` (exact on the last level), its coarse correction ``gamma`` cycles at ``k + 1``."""
+    last = roff.shape[0] - 2
+    r0, r1 = roff[k], roff[k + 1]
+    if k == last:
+        if r1 > r0:
+            X[r0:r1] = np.dot(inv, b[r0:r1])
+        return
+    X[r0:r1] = 0.0
+    for _ in range(nu):
+        _gs_rows(indptr, indices, off, invd, X, b, r0, r1, True)
+    _residual_rows(indptr, indices, off, diag, X, b, R, r0, r1)
+    c0, c1 = roff[k + 1], roff[k + 2]
+    B[c0:c1] = 0.0
+    for i in range(r0, r1):
+        B[agg[i]] += R[i]
+    _vsolve(k + 1, B, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+    e = X
+    if gamma >= 2 and k + 1 != last:
+        ACC[c0:c1] = X[c0:c1]
+        for _ in range(gamma - 1):
+            _residual_rows(indptr, indices, off, diag, ACC, B, RA, c0, c1)
+            _vsolve(k + 1, RA, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+            for i in range(c0, c1):
+                ACC[i] += X[i]
+        e = ACC
+    for i in range(r0, r1):
+        X[i] += alpha * e[agg[i]]
+    for _ in range(nu):
+        _gs_rows(indptr, indices, off, invd, X, b, r0, r1, False)
+
+
+@jit
+def _wcycle(k: int, roff: AnyIntArray, indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray,
+            diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, X: FloatArray, B: FloatArray,
+            R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
+    """The coarse correction at level ``k`` for its rows of ``B``, into its rows of ``ACC``:
+    ``gamma`` V-cycles (one on the last level), as :meth:`GraphHierarchy.cycle_reference`."""
+    last = roff.shape[0] - 2
+    r0, r1 = roff[k], roff[k + 1]
+    _vsolve(k, B, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+    ACC[r0:r1] = X[r0:r1]
+    if gamma < 2 or k == last:
+        return
+    for _ in range(gamma - 1):
+        _residual_rows(indptr, indices, off, diag, ACC, B, RA, r0, r1)
+        _vsolve(k, RA, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+        for i in range(r0, r1):
+            ACC[i] += X[i]
+
+
 def aggregate(A: sp.csr_matrix, pos: IntArray) -> tuple[IntArray, IntArray]:
     """Aggregates of the unknowns of ``A`` at block positions ``pos (n, 2)`` (row, col at this
     level's scale): connected components of each parent block ``pos // 2``.  Returns
@@ -129,12 +213,53 @@ class GraphHierarchy:
             self.inv = np.ascontiguousarray(0.5 * (inv + inv.T))
         self.alpha = alpha
         self.nu = nu
-        # per level: iterate, right-hand side (written by the finer level), residual
+        self.gamma = GAMMA
+        self._flatten()
+        # the reference cycle's work arrays, per level: iterate, right-hand side, residual
         self._work = [(np.zeros(lv.n), np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
         self._acc = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
-        self.gamma = GAMMA
 
-    def solve(self, b: FloatArray, k: int = 0) -> FloatArray:
+    def _flatten(self) -> None:
+        """The levels in the flat form of :func:`_wcycle`, with its work arrays."""
+        lvs = self.levels
+        roff = np.zeros(len(lvs) + 1, dtype=np.int64)
+        roff[1:] = np.cumsum([lv.n for lv in lvs])
+        poff = np.cumsum([0] + [lv.indices.size for lv in lvs])
+        self._roff = roff
+        self._indptr = np.concatenate([lv.indptr[:-1] + poff[k] for k, lv in enumerate(lvs)]
+                                      + [np.array([poff[-1]])]).astype(np.int64)
+        self._indices = np.concatenate([lv.indices.astype(np.int64) + roff[k] for k, lv in enumerate(lvs)])
+        self._off = np.concatenate([lv.off for lv in lvs])
+        self._diag = np.concatenate([lv.diag for lv in lvs])
+        self._invd = np.concatenate([lv.invd for lv in lvs])
+        self._agg = np.full(int(roff[-1]), -1, dtype=np.int64)
+        for k, lv in enumerate(lvs):
+            if lv.agg is not None:
+                self._agg[roff[k]:roff[k + 1]] = lv.agg + roff[k + 1]
+        self._inv = self.inv if self.inv is not None else np.zeros((0, 0))
+        self._X, self._B, self._R, self._ACC, self._RA = (np.zeros(int(roff[-1])) for _ in range(5))
+
+    def rhs(self, k: int = 0) -> FloatArray:
+        """The right-hand-side work array of graph level ``k`` for :meth:`cycle` (the finer
+        level restricts into it)."""
+        return self._B[self._roff[k]:self._roff[k + 1]]
+
+    def cycle(self, b: FloatArray, k: int = 0) -> FloatArray:
+        """The coarse correction at graph level ``k`` for ``b``: ``GAMMA`` cycles (a W-cycle for
+        2: plain aggregation loses accuracy level by level, the second cycle wins it back; the
+        graph levels are small, so it is cheap), all levels in one compiled call.  Returns a work
+        array of this level, valid until the next call."""
+        r0, r1 = int(self._roff[k]), int(self._roff[k + 1])
+        dst = self._B[r0:r1]
+        if b.ctypes.data != dst.ctypes.data:  # not already in place (rhs() is)
+            dst[:] = b
+        _wcycle(k, self._roff, self._indptr, self._indices, self._off, self._diag, self._invd, self._agg,
+                self._inv, self._X, self._B, self._R, self._ACC, self._RA, self.alpha, self.nu, self.gamma)
+        return self._ACC[r0:r1]
+
+    # the same cycle level by level in Python over per-level CSR arrays: the reference the
+    # compiled one is tested against
+    def solve_reference(self, b: FloatArray, k: int = 0) -> FloatArray:
         """One symmetric V-cycle on graph level ``k`` for ``b`` (exact on the last level).
         Returns a work array, valid until the next call on this level."""
         lv = self.levels[k]
@@ -148,24 +273,18 @@ class GraphHierarchy:
         x.fill(0.0)
         for _ in range(self.nu):
             _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, True)
-        rc = self.rhs(k + 1)
+        rc = self._work[k + 1][1]
         _residual_full(lv.indptr, lv.indices, lv.off, lv.diag, x, b, r)
         _aggregate(r, agg, rc)
-        e = self.cycle(rc, k + 1)
+        e = self.cycle_reference(rc, k + 1)
         _prolong(x, e, agg, self.alpha)
         for _ in range(self.nu):
             _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, False)
         return x
 
-    def rhs(self, k: int = 0) -> FloatArray:
-        """The right-hand-side work array of graph level ``k`` (the finer level restricts into it)."""
-        return self._work[k][1]
-
-    def cycle(self, b: FloatArray, k: int = 0) -> FloatArray:
-        """The coarse correction at graph level ``k``: ``GAMMA`` cycles (a W-cycle for 2: plain
-        aggregation loses accuracy level by level, the second cycle wins it back; the graph
-        levels are small, so it is cheap).  Returns a work array of this level."""
-        e = self.solve(b, k)
+    def cycle_reference(self, b: FloatArray, k: int = 0) -> FloatArray:
+        """:meth:`cycle` level by level (one Python call per kernel)."""
+        e = self.solve_reference(b, k)
         if self.gamma < 2 or k == len(self.levels) - 1:
             return e
         lv = self.levels[k]
@@ -173,7 +292,7 @@ class GraphHierarchy:
         acc[:] = e
         for _ in range(self.gamma - 1):
             _residual_full(lv.indptr, lv.indices, lv.off, lv.diag, acc, b, r)
-            acc += self.solve(r, k)
+            acc += self.solve_reference(r, k)
         return acc
 
     @property

@@ -62,3 +62,85 @@ def test_graph_levels_solve_a_maze(monkeypatch, bc):
     assert res <= 1e-11 and it <= 25
     f = solve(blocked, sc.grid(), sc.start, sc.goal, bc=bc, method="gmg", tol=1e-12, flatness="none")
     assert np.nanmax(np.abs(f.potential - ref.potential)) <= 1e-8
+
+
+def sensed_belief(n=128, duration=6.0):
+    """The belief mask at the last re-plan of a short lidar run in the paper room at n x n (thin
+    oblique staircase walls), with the problem its re-solve poses: ``(scenario, mask, start)``."""
+    import json
+
+    from hpfviz.scenario import load_scenario, parse_scenario
+    from hpfviz.sensing import OCCUPIED, replay
+    from hpfviz.sim import simulate
+
+    d = json.loads(load_scenario("paper-room").model_dump_json())
+    h = d["world"]["width"] / n
+    d["world"]["resolution"] = h
+    d["field"]["inflate"] = 1.5 * h
+    d["sensor"] = {"kind": "lidar", "range": 3.0, "rays": 180, "rate_hz": 10.0}
+    sc = parse_scenario(json.dumps(d))
+    r = simulate(sc, "kinematic", {"scaling": "unit", "a": 0.5}, duration=duration)
+    t = r.history.replan_times[-1]
+    mask = replay(r.history.belief_shape, r.history.diffs, until=t) == OCCUPIED
+    p = r.positions[int(np.searchsorted(r.t, t))]
+    return sc, mask, (float(p[0]), float(p[1]))
+
+
+def graph_hierarchies(monkeypatch):
+    """GMG hierarchies whose last grid level goes to graph levels: the maze and a sensed belief."""
+    from hpfviz.field.replan import plan_mask
+
+    monkeypatch.setattr(G, "MAX_COARSE_LU", 0)
+    sc = maze()
+    prob, _, _ = build_problem(sc.occupancy(), sc.grid(), sc.start, sc.goal)
+    out = {"maze": (prob, G.GMG(G.Level(*prob.stencil()[:4])))}
+    sc, mask, start = sensed_belief()
+    grid, radius = sc.grid(), sc.terminal_radius()
+    prob, _, _ = build_problem(plan_mask(mask, grid, start, tuple(sc.goal), radius), grid, start, tuple(sc.goal),
+                               terminal_radius=radius)
+    out["belief"] = (prob, G.GMG(G.Level(*prob.stencil()[:4])))
+    for gm in (v[1] for v in out.values()):
+        assert gm.graph is not None and len(gm.graph.levels) >= 2
+    return out
+
+
+def test_the_compiled_w_cycle_equals_the_reference_cycle(monkeypatch):
+    rng = np.random.default_rng(7)
+    for name, (_, gm) in graph_hierarchies(monkeypatch).items():
+        g = gm.graph
+        for gamma, nu in ((GG.GAMMA, g.nu), (1, 2), (3, 1)):
+            g.gamma, g.nu = gamma, nu
+            for k in range(len(g.levels)):
+                for _ in range(3):
+                    b = rng.standard_normal(g.levels[k].n)
+                    keep = b.copy()
+                    got = g.cycle(b, k).copy()
+                    ref = g.cycle_reference(b, k)
+                    assert np.array_equal(b, keep)  # the right-hand side is read, not written
+                    assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)), (name, gamma, nu, k)
+                    g.rhs(k)[:] = b  # in place (as the grid level restricts into it): the same answer
+                    assert np.max(np.abs(g.cycle(g.rhs(k), k) - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+def test_the_compiled_w_cycle_is_symmetric_and_positive_definite(monkeypatch):
+    """It preconditions CG: <C a, b> = <a, C b> and <C a, a> > 0."""
+    rng = np.random.default_rng(3)
+    for _, gm in graph_hierarchies(monkeypatch).values():
+        g = gm.graph
+        a, b = rng.standard_normal((2, g.levels[0].n))
+        ca = g.cycle(a).copy()
+        cb = g.cycle(b).copy()
+        assert abs(ca @ b - a @ cb) <= 1e-11 * np.linalg.norm(ca) * np.linalg.norm(b)
+        assert ca @ a > 0 and cb @ b > 0
+
+
+def test_graph_level_solves_of_a_sensed_belief_equal_a_direct_solve(monkeypatch):
+    import scipy.sparse.linalg as spla
+
+    prob, gm = graph_hierarchies(monkeypatch)["belief"]
+    u, cx, cy, dg, rhs = prob.stencil()
+    x, it, res = G.pcg(gm, rhs, None, 1e-10)
+    assert res <= 1e-10
+    A, b, idx = prob.system()
+    ref = spla.spsolve(A.tocsc(), b)
+    assert np.max(np.abs(x[idx >= 0] - ref[idx[idx >= 0]])) <= 1e-7

@@ -16,7 +16,8 @@ a multigrid that knows the grid needs a few dozen):
 * **Below the grid levels** (coarsening stops at ``COARSEST`` cells, or where 2x2 blocks
   would leak across thin walls): an exact solve -- dense Cholesky up to a few hundred
   unknowns, sparse LU up to ``MAX_COARSE_LU`` -- or, above that, the leak-free graph
-  aggregation of :mod:`hpfviz.field.gmg_graph` (blocks split into their connected parts).
+  aggregation of :mod:`hpfviz.field.gmg_graph` (blocks split into their connected parts) down
+  to an exact solve of the aggregated operator.
 * **Fine level** of the eq. 1 problems in checkerboard-packed float32 with one-byte stencil
   codes (:mod:`hpfviz.field.gmg_fine`): the sweeps are memory bound, this reads a third.
 * **Krylov**: preconditioned CG on the stencil, stopped on |b - A v| / |b| <= tol.

@@ -7,8 +7,10 @@ Here each block is split into its connected parts instead: an aggregate is a con
 component of the unknowns of one block, where two unknowns are connected when the operator
 couples them (Notay's plain aggregation restricted to geometric blocks).  The Galerkin operator
 ``P^T A P`` of the piecewise-constant prolongation ``P`` is formed with scipy.sparse; coarsening
-repeats on it (block of an aggregate: its parent block), down to a few hundred unknowns that
-are solved exactly, by a dense inverse formed from their Cholesky factor.
+repeats on it (block of an aggregate: its parent block), down to ``EXACT_MAX`` unknowns that
+are solved exactly: by a sparse LDL^T factor, or up to ``DENSE_MAX`` by a dense inverse formed
+from their Cholesky factor.  The whole cycle -- every level's smoothing, restriction,
+prolongation and the exact solve -- is one compiled call over flat arrays (:func:`_wcycle`).
 
 Smoother: symmetric Gauss-Seidel on CSR (forward before the coarse correction, backward after),
 so the V-cycle stays a symmetric preconditioner.
@@ -23,7 +25,12 @@ from scipy.sparse.csgraph import connected_components
 from ._jit import jit
 from ._types import AnyIntArray, FloatArray, IntArray
 
+# a sparse LDL^T factor as :func:`_ldl_solve` reads it: perm, L's column pointers, row indices and
+# values (strict lower part, CSC), 1 / D
+Factor = tuple[AnyIntArray, AnyIntArray, AnyIntArray, FloatArray, FloatArray]
+
 DENSE_MAX = 400  # unknowns solved by a dense Cholesky factor
+EXACT_MAX = 8192  # graph coarsening stops at this many unknowns, solved exactly (sparse LDL^T above DENSE_MAX)
 MIN_RATIO = 1.6
 GAMMA = 2  # stop coarsening when a step shrinks the problem less than this
 
@@ -95,16 +102,42 @@ def _residual_rows(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, d
 
 
 @jit
+def _ldl_solve(perm: AnyIntArray, Lp: AnyIntArray, Li: AnyIntArray, Lx: FloatArray, dinv: FloatArray,
+               b: FloatArray, x: FloatArray, y: FloatArray) -> None:
+    """``x = P^T L^-T D^-1 L^-1 P b`` (``y`` scratch): the solve by the factor ``P A P^T = L D L^T``,
+    ``L`` unit lower triangular held as its strict lower part in CSC, ``(P b)[perm[i]] = b[i]``."""
+    n = b.shape[0]
+    for i in range(n):
+        y[perm[i]] = b[i]
+    for j in range(n):
+        yj = y[j]
+        for p in range(Lp[j], Lp[j + 1]):
+            y[Li[p]] -= Lx[p] * yj
+    for j in range(n - 1, -1, -1):
+        s = y[j] * dinv[j]
+        for p in range(Lp[j], Lp[j + 1]):
+            s -= Lx[p] * y[Li[p]]
+        y[j] = s
+    for i in range(n):
+        x[i] = y[perm[i]]
+
+
+@jit
 def _vsolve(k: int, b: FloatArray, roff: AnyIntArray, indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray,
-            diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, X: FloatArray, B: FloatArray,
-            R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
+            diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, fac: Factor, X: FloatArray,
+            B: FloatArray, R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
     """One symmetric V-cycle at level ``k`` for the rows of ``b`` (``B`` or ``RA``) of that level
-    into ``X`` (exact on the last level), its coarse correction ``gamma`` cycles at ``k + 1``."""
+    into ``X``, its coarse correction ``gamma`` cycles at ``k + 1``.  On the last level the exact
+    solve: the dense inverse ``inv`` when it has that level's size, else the factor ``fac``
+    (:func:`_ldl_solve`)."""
     last = roff.shape[0] - 2
     r0, r1 = roff[k], roff[k + 1]
     if k == last:
-        if r1 > r0:
+        if inv.shape[0] == r1 - r0 and r1 > r0:
             X[r0:r1] = np.dot(inv, b[r0:r1])
+        elif r1 > r0:
+            perm, Lp, Li, Lx, dinv = fac
+            _ldl_solve(perm, Lp, Li, Lx, dinv, b[r0:r1], X[r0:r1], R[r0:r1])
         return
     X[r0:r1] = 0.0
     for _ in range(nu):
@@ -114,13 +147,14 @@ def _vsolve(k: int, b: FloatArray, roff: AnyIntArray, indptr: AnyIntArray, indic
     B[c0:c1] = 0.0
     for i in range(r0, r1):
         B[agg[i]] += R[i]
-    _vsolve(k + 1, B, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+    _vsolve(k + 1, B, roff, indptr, indices, off, diag, invd, agg, inv, fac, X, B, R, ACC, RA, alpha, nu, gamma)
     e = X
     if gamma >= 2 and k + 1 != last:
         ACC[c0:c1] = X[c0:c1]
         for _ in range(gamma - 1):
             _residual_rows(indptr, indices, off, diag, ACC, B, RA, c0, c1)
-            _vsolve(k + 1, RA, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+            _vsolve(k + 1, RA, roff, indptr, indices, off, diag, invd, agg, inv, fac, X, B, R, ACC, RA, alpha, nu,
+                    gamma)
             for i in range(c0, c1):
                 ACC[i] += X[i]
         e = ACC
@@ -132,21 +166,51 @@ def _vsolve(k: int, b: FloatArray, roff: AnyIntArray, indptr: AnyIntArray, indic
 
 @jit
 def _wcycle(k: int, roff: AnyIntArray, indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray,
-            diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, X: FloatArray, B: FloatArray,
-            R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
+            diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, fac: Factor, X: FloatArray,
+            B: FloatArray, R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
     """The coarse correction at level ``k`` for its rows of ``B``, into its rows of ``ACC``:
     ``gamma`` V-cycles (one on the last level), as :meth:`GraphHierarchy.cycle_reference`."""
     last = roff.shape[0] - 2
     r0, r1 = roff[k], roff[k + 1]
-    _vsolve(k, B, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+    _vsolve(k, B, roff, indptr, indices, off, diag, invd, agg, inv, fac, X, B, R, ACC, RA, alpha, nu, gamma)
     ACC[r0:r1] = X[r0:r1]
     if gamma < 2 or k == last:
         return
     for _ in range(gamma - 1):
         _residual_rows(indptr, indices, off, diag, ACC, B, RA, r0, r1)
-        _vsolve(k, RA, roff, indptr, indices, off, diag, invd, agg, inv, X, B, R, ACC, RA, alpha, nu, gamma)
+        _vsolve(k, RA, roff, indptr, indices, off, diag, invd, agg, inv, fac, X, B, R, ACC, RA, alpha, nu, gamma)
         for i in range(r0, r1):
             ACC[i] += X[i]
+
+
+def ldl_factor(A: sp.spmatrix) -> Factor:
+    """The factor ``P A P^T = L D L^T`` of a symmetric positive definite ``A`` in the form of
+    :func:`_ldl_solve`, from SuperLU in symmetric mode without pivoting (``P A P^T = L U`` with
+    ``U = D L^T`` to round-off; only ``L`` and the diagonal of ``U`` are kept)."""
+    from .solvers import spd_lu
+
+    lu = spd_lu(sp.csc_matrix(A))
+    if not np.array_equal(lu.perm_r, lu.perm_c):  # symmetric mode keeps one permutation
+        raise ValueError("the factor of a symmetric positive definite matrix has one permutation")
+    L = sp.csc_matrix(sp.tril(lu.L, k=-1))
+    L.sort_indices()
+    d = lu.U.diagonal()
+    return (lu.perm_r.astype(np.int64), L.indptr.astype(np.int64), L.indices.astype(np.int64),
+            np.ascontiguousarray(L.data), np.ascontiguousarray(1.0 / d))
+
+
+def ldl_solve_reference(factor: Factor, b: FloatArray) -> FloatArray:
+    """:func:`_ldl_solve` by scipy's sparse triangular solves."""
+    from scipy.sparse.linalg import spsolve_triangular
+
+    perm, Lp, Li, Lx, dinv = factor
+    n = b.shape[0]
+    L = sp.csr_matrix(sp.csc_matrix((Lx, Li, Lp), shape=(n, n)) + sp.eye(n))
+    y = np.empty(n)
+    y[perm] = b
+    y = spsolve_triangular(L, y, lower=True, unit_diagonal=True)
+    y = spsolve_triangular(sp.csr_matrix(L.T), y * dinv, lower=False, unit_diagonal=True)
+    return np.asarray(y[perm])
 
 
 def aggregate(A: sp.csr_matrix, pos: IntArray) -> tuple[IntArray, IntArray]:
@@ -190,27 +254,31 @@ class GraphLevel:
 
 
 class GraphHierarchy:
-    """Graph levels from a first operator down to a dense exact solve."""
+    """Graph levels from a first operator down to an exact solve (dense inverse or sparse LDL^T)."""
 
     def __init__(self, A: sp.csr_matrix, pos: IntArray, alpha: float, nu: int) -> None:
         import scipy.linalg as sl
 
         self.levels = [GraphLevel(A, pos)]
-        while self.levels[-1].n > DENSE_MAX:
+        while self.levels[-1].n > EXACT_MAX:
             nxt = self.levels[-1].coarsen()
             if nxt.n * MIN_RATIO > self.levels[-1].n:  # not shrinking (blocks all split): stop
                 self.levels[-1].agg = None
                 break
             self.levels.append(nxt)
         last = self.levels[-1]
-        # the exact solve as a dense inverse: one matrix-vector product per visit (the W-cycle
-        # visits the last level 2^depth times per cycle; two triangular solves through scipy cost
-        # several times more at these sizes), symmetrised so the preconditioner stays symmetric
+        # the exact solve: up to DENSE_MAX unknowns a dense inverse (one matrix-vector product per
+        # visit; symmetrised so the preconditioner stays symmetric), above a sparse LDL^T factor
+        # (its two triangular solves cost a fraction of the W-cycle over the levels it replaces;
+        # the solve by one L and D is a symmetric operator)
         self.inv: FloatArray | None = None
-        if last.n:
+        self.factor: Factor | None = None
+        if 0 < last.n <= DENSE_MAX:
             inv = sl.cho_solve(sl.cho_factor(last.A.toarray(), lower=True, check_finite=False), np.eye(last.n),
                                check_finite=False)
             self.inv = np.ascontiguousarray(0.5 * (inv + inv.T))
+        elif last.n:
+            self.factor = ldl_factor(last.A)
         self.alpha = alpha
         self.nu = nu
         self.gamma = GAMMA
@@ -237,6 +305,8 @@ class GraphHierarchy:
             if lv.agg is not None:
                 self._agg[roff[k]:roff[k + 1]] = lv.agg + roff[k + 1]
         self._inv = self.inv if self.inv is not None else np.zeros((0, 0))
+        empty = np.zeros(1, dtype=np.int64)
+        self._factor = self.factor if self.factor is not None else (empty, empty, empty, np.zeros(1), np.zeros(1))
         self._X, self._B, self._R, self._ACC, self._RA = (np.zeros(int(roff[-1])) for _ in range(5))
 
     def rhs(self, k: int = 0) -> FloatArray:
@@ -254,7 +324,8 @@ class GraphHierarchy:
         if b.ctypes.data != dst.ctypes.data:  # not already in place (rhs() is)
             dst[:] = b
         _wcycle(k, self._roff, self._indptr, self._indices, self._off, self._diag, self._invd, self._agg,
-                self._inv, self._X, self._B, self._R, self._ACC, self._RA, self.alpha, self.nu, self.gamma)
+                self._inv, self._factor, self._X, self._B, self._R, self._ACC, self._RA, self.alpha, self.nu,
+                self.gamma)
         return self._ACC[r0:r1]
 
     # the same cycle level by level in Python over per-level CSR arrays: the reference the
@@ -267,6 +338,8 @@ class GraphHierarchy:
         if k == len(self.levels) - 1:
             if self.inv is not None:
                 np.dot(self.inv, b, out=x)
+            elif self.factor is not None:
+                x[:] = ldl_solve_reference(self.factor, b)
             return x
         agg = lv.agg
         assert agg is not None  # every level above the last has its aggregates

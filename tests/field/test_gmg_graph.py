@@ -46,18 +46,26 @@ def test_aggregates_are_connected_and_stay_in_their_block():
         assert ncomp == 1  # never joins two sides of a wall
 
 
+# the last graph level: a dense inverse under W-cycles over several levels, a sparse LDL^T factor
+# under W-cycles, and (the default at these sizes) one level solved by its LDL^T factor
+EXACT = [(GG.DENSE_MAX, 2), (800, 2), (GG.EXACT_MAX, 1)]
+
+
+@pytest.mark.parametrize("exact_max,levels", EXACT)
 @pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
-def test_graph_levels_solve_a_maze(monkeypatch, bc):
-    """With the exact coarse LU disabled, the graph levels carry the hierarchy down to a dense
+def test_graph_levels_solve_a_maze(monkeypatch, bc, exact_max, levels):
+    """With the exact coarse LU disabled, the graph levels carry the hierarchy down to an exact
     solve; the answer equals the direct solve and iterations stay low."""
     monkeypatch.setattr(G, "MAX_COARSE_LU", 0)
+    monkeypatch.setattr(GG, "EXACT_MAX", exact_max)
     sc = maze()
     blocked = sc.occupancy()
     ref = solve(blocked, sc.grid(), sc.start, sc.goal, bc=bc, method="direct", flatness="none")
     prob, _, _ = build_problem(blocked, sc.grid(), sc.start, sc.goal, bc=bc)
     u, cx, cy, dg, rhs = prob.stencil()
     gm = G.GMG(G.Level(u, cx, cy, dg))
-    assert gm.graph is not None and gm.sizes[-1] <= GG.DENSE_MAX and len(gm.graph.levels) >= 2
+    assert gm.graph is not None and gm.sizes[-1] <= exact_max and len(gm.graph.levels) >= levels
+    assert (gm.graph.inv is not None) == (gm.sizes[-1] <= GG.DENSE_MAX)
     x, it, res = G.pcg(gm, rhs, None, 1e-11)
     assert res <= 1e-11 and it <= 25
     f = solve(blocked, sc.grid(), sc.start, sc.goal, bc=bc, method="gmg", tol=1e-12, flatness="none")
@@ -86,27 +94,35 @@ def sensed_belief(n=128, duration=6.0):
     return sc, mask, (float(p[0]), float(p[1]))
 
 
-def graph_hierarchies(monkeypatch):
-    """GMG hierarchies whose last grid level goes to graph levels: the maze and a sensed belief."""
+@pytest.fixture(scope="module")
+def belief():
+    return sensed_belief()
+
+
+def graph_hierarchies(monkeypatch, belief, exact_max, levels):
+    """GMG hierarchies whose last grid level goes to graph levels (``levels`` or more of them,
+    down to ``exact_max`` unknowns): the maze and a sensed belief."""
     from hpfviz.field.replan import plan_mask
 
     monkeypatch.setattr(G, "MAX_COARSE_LU", 0)
+    monkeypatch.setattr(GG, "EXACT_MAX", exact_max)
     sc = maze()
     prob, _, _ = build_problem(sc.occupancy(), sc.grid(), sc.start, sc.goal)
     out = {"maze": (prob, G.GMG(G.Level(*prob.stencil()[:4])))}
-    sc, mask, start = sensed_belief()
+    sc, mask, start = belief
     grid, radius = sc.grid(), sc.terminal_radius()
     prob, _, _ = build_problem(plan_mask(mask, grid, start, tuple(sc.goal), radius), grid, start, tuple(sc.goal),
                                terminal_radius=radius)
     out["belief"] = (prob, G.GMG(G.Level(*prob.stencil()[:4])))
     for gm in (v[1] for v in out.values()):
-        assert gm.graph is not None and len(gm.graph.levels) >= 2
+        assert gm.graph is not None and len(gm.graph.levels) >= levels
     return out
 
 
-def test_the_compiled_w_cycle_equals_the_reference_cycle(monkeypatch):
+@pytest.mark.parametrize("exact_max,levels", EXACT)
+def test_the_compiled_w_cycle_equals_the_reference_cycle(monkeypatch, belief, exact_max, levels):
     rng = np.random.default_rng(7)
-    for name, (_, gm) in graph_hierarchies(monkeypatch).items():
+    for name, (_, gm) in graph_hierarchies(monkeypatch, belief, exact_max, levels).items():
         g = gm.graph
         for gamma, nu in ((GG.GAMMA, g.nu), (1, 2), (3, 1)):
             g.gamma, g.nu = gamma, nu
@@ -122,10 +138,11 @@ def test_the_compiled_w_cycle_equals_the_reference_cycle(monkeypatch):
                     assert np.max(np.abs(g.cycle(g.rhs(k), k) - ref)) <= 1e-12 * np.max(np.abs(ref))
 
 
-def test_the_compiled_w_cycle_is_symmetric_and_positive_definite(monkeypatch):
+@pytest.mark.parametrize("exact_max,levels", EXACT)
+def test_the_compiled_w_cycle_is_symmetric_and_positive_definite(monkeypatch, belief, exact_max, levels):
     """It preconditions CG: <C a, b> = <a, C b> and <C a, a> > 0."""
     rng = np.random.default_rng(3)
-    for _, gm in graph_hierarchies(monkeypatch).values():
+    for _, gm in graph_hierarchies(monkeypatch, belief, exact_max, levels).values():
         g = gm.graph
         a, b = rng.standard_normal((2, g.levels[0].n))
         ca = g.cycle(a).copy()
@@ -134,13 +151,29 @@ def test_the_compiled_w_cycle_is_symmetric_and_positive_definite(monkeypatch):
         assert ca @ a > 0 and cb @ b > 0
 
 
-def test_graph_level_solves_of_a_sensed_belief_equal_a_direct_solve(monkeypatch):
+@pytest.mark.parametrize("exact_max,levels", EXACT)
+def test_graph_level_solves_of_a_sensed_belief_equal_a_direct_solve(monkeypatch, belief, exact_max, levels):
     import scipy.sparse.linalg as spla
 
-    prob, gm = graph_hierarchies(monkeypatch)["belief"]
+    prob, gm = graph_hierarchies(monkeypatch, belief, exact_max, levels)["belief"]
     u, cx, cy, dg, rhs = prob.stencil()
     x, it, res = G.pcg(gm, rhs, None, 1e-10)
     assert res <= 1e-10
     A, b, idx = prob.system()
     ref = spla.spsolve(A.tocsc(), b)
     assert np.max(np.abs(x[idx >= 0] - ref[idx[idx >= 0]])) <= 1e-7
+
+
+def test_the_ldl_factor_solves_its_matrix():
+    """The last level's factor is an exact solve, and the same operator as scipy's triangular solves."""
+    sc = maze()
+    prob, _, _ = build_problem(sc.occupancy(), sc.grid(), sc.start, sc.goal)
+    A, _, _ = prob.system()
+    fac = GG.ldl_factor(A)
+    rng = np.random.default_rng(1)
+    b = rng.standard_normal(A.shape[0])
+    x, y = np.empty_like(b), np.empty_like(b)
+    GG._ldl_solve(*fac, b, x, y)
+    assert np.linalg.norm(A @ x - b) <= 1e-9 * np.linalg.norm(b)
+    ref = GG.ldl_solve_reference(fac, b)
+    assert np.max(np.abs(x - ref)) <= 1e-12 * np.max(np.abs(ref))

@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
                     if gm.graph is None or gm.fine is None:
                         continue
                     sizes[name] = gm.sizes
-                    (_, it, res), w, c = timed(lambda gm=gm: G.pcg(gm, rhs, None, 1e-10))
+                    (_, it, res), w, c = timed(lambda gm=gm, rhs=rhs: G.pcg(gm, rhs, None, 1e-10))
                     assert res <= 1e-10
                     pcg_rows[name].append((w, c))
                     pcg_its[name].append(it)

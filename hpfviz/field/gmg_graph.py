@@ -31,8 +31,8 @@ Factor = tuple[AnyIntArray, AnyIntArray, AnyIntArray, FloatArray, FloatArray]
 
 DENSE_MAX = 400  # unknowns solved by a dense Cholesky factor
 EXACT_MAX = 8192  # graph coarsening stops at this many unknowns, solved exactly (sparse LDL^T above DENSE_MAX)
-MIN_RATIO = 1.6
-GAMMA = 2  # stop coarsening when a step shrinks the problem less than this
+MIN_RATIO = 1.6  # stop coarsening when a step shrinks the problem less than this
+GAMMA = 2  # cycles per coarse correction on the graph levels (2: a W-cycle)
 
 
 @jit
@@ -191,7 +191,7 @@ def ldl_factor(A: sp.spmatrix) -> Factor:
 
     lu = spd_lu(sp.csc_matrix(A))
     if not np.array_equal(lu.perm_r, lu.perm_c):  # symmetric mode keeps one permutation
-        raise ValueError("the factor of a symmetric positive definite matrix has one permutation")
+        raise ValueError("SuperLU permuted rows and columns differently: not a symmetric positive definite matrix")
     L = sp.csc_matrix(sp.tril(lu.L, k=-1))
     L.sort_indices()
     d = lu.U.diagonal()

@@ -12,8 +12,9 @@ three configurations of the solve below the grid levels (:mod:`hpfviz.field.gmg_
 * ``after`` (the default): graph levels down to ``EXACT_MAX`` unknowns solved by a sparse
   LDL^T factor (at 256^2: the first aggregated level itself), one compiled call.
 
-1. **Re-solves** (``Replanner.resolve``, warm start + reused coarse solve, flatness remedy
-   included): wall and CPU medians, CG iterations, ratios to ``before``.
+1. **Re-solves** (``Replanner.resolve``, warm start + reused coarse solve), as in a run (the
+   flatness remedy deferred) and with the remedy: wall and CPU medians, CG iterations, ratios
+   to ``before``.
 2. **PCG alone** on every ``--every``-th mask (fresh hierarchy, cold start, tol 1e-10).
 3. **Per cycle**: the coarse solve alone (one ``graph.cycle``) and a whole preconditioner
    application (the fine V-cycle with everything below it), medians of ``--reps`` calls.
@@ -108,23 +109,26 @@ def main(argv: list[str] | None = None) -> int:
     first_mask = replay(r.history.belief_shape, r.history.diffs, until=0.0) == OCCUPIED
     print(f"{len(seq)} belief masks of a {r.metrics['duration_s']:.1f} s run at {args.n}^2 ({r.status})")
 
-    # 1. the run's re-solves, the three configurations interleaved mask by mask
-    planners = {}
-    for name in CONFIGS:
-        with config(name):
-            first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal, terminal_radius=radius)
-            planners[name] = Replanner(first, mask=first_mask)
-    rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
-    its: dict[str, list[int]] = {name: [] for name in CONFIGS}
-    for mask, p in seq:
+    # 1. the run's re-solves, the three configurations interleaved mask by mask; as in a run (the
+    # flatness remedy deferred) and in full
+    for defer, title in ((True, "as in a run, remedy deferred"), (False, "remedy included")):
+        planners = {}
         for name in CONFIGS:
             with config(name):
-                out, w, c = timed(lambda rp=planners[name], m=mask, q=p: rp.resolve(m, q))
-            rows[name].append((w, c))
-            if out.field is not None:
-                its[name].append(out.field.info.iterations)
-    report("re-solves (whole Replanner.resolve) median [ms]:", rows,
-           {k: f"CG iterations median {np.median(v):.0f} mean {np.mean(v):.2f}" for k, v in its.items()})
+                first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal,
+                              terminal_radius=radius)
+                planners[name] = Replanner(first, mask=first_mask)
+        rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
+        its: dict[str, list[int]] = {name: [] for name in CONFIGS}
+        for mask, p in seq:
+            for name in CONFIGS:
+                with config(name):
+                    out, w, c = timed(lambda rp=planners[name], m=mask, q=p, d=defer: rp.resolve(m, q, defer_remedy=d))
+                rows[name].append((w, c))
+                if out.field is not None:
+                    its[name].append(out.field.info.iterations)
+        report(f"re-solves (Replanner.resolve, {title}) median [ms]:", rows,
+               {k: f"CG iterations median {np.median(v):.0f} mean {np.mean(v):.2f}" for k, v in its.items()})
 
     # 2. and 3.: PCG alone and per cycle, on fresh hierarchies of every k-th mask
     pcg_rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}

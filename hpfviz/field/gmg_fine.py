@@ -32,6 +32,7 @@ from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArra
 from .pcg import CGOps, cg_iterate
 
 S = TypeVar("S", bound=np.floating[Any])
+Conductances = Float32Array | ByteArray
 
 
 class GridLevel(Protocol):
@@ -46,9 +47,7 @@ class GridLevel(Protocol):
     @property
     def cy(self) -> FloatArray: ...
     @property
-    def diag(self) -> FloatArray: ...
-    @property
-    def invd(self) -> FloatArray: ...
+    def dg(self) -> FloatArray: ...
 
 
 class Hierarchy(Protocol):
@@ -64,12 +63,21 @@ class Hierarchy(Protocol):
 
 
 @jit
-def pack(a: AnyFloatArray, out: AnyFloatArray) -> None:
+def pack(a: AnyFloatArray | ByteArray, out: AnyFloatArray | ByteArray) -> None:
     """Natural ``a (ny, nx)`` -> packed ``out (2, ny+2, W+2)`` (halo untouched)."""
     ny, nx = a.shape
     for j in range(ny):
         for i in range(nx):
             out[(i + j) & 1, j + 1, i // 2 + 1] = a[j, i]
+
+
+@jit
+def pack_masked(a: FloatArray, m: BoolArray, out: FloatArray) -> None:
+    """``pack(where(m, a, 0), out)`` in one pass (the halo untouched)."""
+    ny, nx = a.shape
+    for j in range(ny):
+        for i in range(nx):
+            out[(i + j) & 1, j + 1, i // 2 + 1] = a[j, i] if m[j, i] else 0.0
 
 
 @jit
@@ -301,15 +309,16 @@ def pcg_packed(
     progress: Progress | None = None,
 ) -> tuple[FloatArray, int, float]:
     """Preconditioned CG in the packed layout (same contract as :func:`hpfviz.field.gmg.pcg`)."""
-    m = gmg.levels[0].m
-    B = fine.to_packed(np.where(m, b, 0.0))
+    m = np.ascontiguousarray(gmg.levels[0].m)
+    B = fine.zeros()
+    pack_masked(np.ascontiguousarray(b, dtype=float), m, B)
     X = fine.zeros()
-    if x0 is not None:
-        X = fine.to_packed(np.where(m, x0, 0.0))
-    nb = float(np.sqrt(np.vdot(B, B))) or 1.0
     Q = fine.zeros()
-    apply_dot(X, Q, fine.code)
+    if x0 is not None:
+        pack_masked(np.ascontiguousarray(x0, dtype=float), m, X)
+        apply_dot(X, Q, fine.code)
     R = B - Q
+    nb = float(np.sqrt(np.vdot(B, B))) or 1.0
     R32 = R.astype(np.float32)  # the V-cycle's right-hand side, kept equal to R by update_xr
     ops = CGOps(
         precond=lambda _R: fine.vcycle(gmg, R32),
@@ -321,23 +330,26 @@ def pcg_packed(
     )
     it, _ = cg_iterate(ops, X, R, Q, float(np.sqrt(np.vdot(R, R))) / nb, nb, tol, maxiter, progress)
     apply_dot(X, Q, fine.code)  # true residual (the recurrence drifts slightly)
-    Rt = B - Q
-    return fine.to_natural(X), it, float(np.sqrt(np.vdot(Rt, Rt))) / nb
+    np.subtract(B, Q, out=R)
+    return fine.to_natural(X), it, float(np.sqrt(np.vdot(R, R))) / nb
 
 
-# -- coarse grid levels: the same packed layout with float32 conductances -------------------------
-# (their conductances are sums of fine ones; one array per direction and colour)
+# -- coarse grid levels: the same packed layout, conductances one array per direction and colour ---
+# (sums of fine ones: small integers for eq. 1, held in bytes, which the sweeps read a quarter of;
+# float32 otherwise.  ``np.float32(c)`` converts either exactly, so both give the same arithmetic.)
 
 @jit
 def _row_g(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Array, bc: Float32Array,
-           cl: Float32Array, cr: Float32Array, cdn: Float32Array, cup: Float32Array, dc: Float32Array, s: int) -> None:
+           cl: Conductances, cr: Conductances, cdn: Conductances, cup: Conductances, dc: Float32Array,
+           s: int) -> None:
     for k in range(1, xc.shape[0] - 1):
-        v = (bc[k] + cl[k] * xm[k + s - 1] + cr[k] * xm[k + s] + cdn[k] * xd[k] + cup[k] * xu[k])
+        v = (bc[k] + np.float32(cl[k]) * xm[k + s - 1] + np.float32(cr[k]) * xm[k + s]
+             + np.float32(cdn[k]) * xd[k] + np.float32(cup[k]) * xu[k])
         xc[k] = v * dc[k]
 
 
 @jit
-def sweep_g(X: Float32Array, B: Float32Array, C: Float32Array, D: Float32Array, first: int) -> None:
+def sweep_g(X: Float32Array, B: Float32Array, C: Conductances, D: Float32Array, first: int) -> None:
     """Red-black sweep of a packed coarse level; ``C (4, 2, ny+2, W+2)`` the left, right, lower,
     upper conductances, ``D`` 1/diagonal (0 off the unknowns)."""
     ny = X.shape[1] - 2
@@ -353,7 +365,8 @@ def sweep_g(X: Float32Array, B: Float32Array, C: Float32Array, D: Float32Array, 
 
 
 @jit
-def residual_restrict_g(X: Float32Array, B: Float32Array, C: Float32Array, G: Float32Array, rc: FloatArray) -> None:
+def residual_restrict_g(X: Float32Array, B: Float32Array, C: Conductances, G: Float32Array,
+                        rc: FloatArray) -> None:
     """``rc`` = 2x2 block sums of ``B - A X`` on a packed coarse level (``G`` the diagonal)."""
     ny = X.shape[1] - 2
     W = X.shape[2] - 2
@@ -366,8 +379,41 @@ def residual_restrict_g(X: Float32Array, B: Float32Array, C: Float32Array, G: Fl
             bc, g, out = B[c, j + 1], G[c, j + 1], rc[j // 2]
             cl, cr, cdn, cup = C[0, c, j + 1], C[1, c, j + 1], C[2, c, j + 1], C[3, c, j + 1]
             for k in range(1, W + 1):
-                out[k - 1] += (bc[k] - g[k] * xc[k] + cl[k] * xm[k + s - 1] + cr[k] * xm[k + s]
-                               + cdn[k] * xd[k] + cup[k] * xu[k])
+                out[k - 1] += (bc[k] - g[k] * xc[k] + np.float32(cl[k]) * xm[k + s - 1]
+                               + np.float32(cr[k]) * xm[k + s] + np.float32(cdn[k]) * xd[k]
+                               + np.float32(cup[k]) * xu[k])
+
+
+@jit
+def _small_integers(cx: FloatArray, cy: FloatArray) -> bool:
+    """Every conductance an integer in 0..255 (then they fit the byte arrays)."""
+    for a in (cx, cy):
+        for j in range(a.shape[0]):
+            for i in range(a.shape[1]):
+                c = a[j, i]
+                if not (0.0 <= c <= 255.0 and c == np.floor(c)):
+                    return False
+    return True
+
+
+@jit
+def _encode_level(m: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, C: Conductances,
+                  D: Float32Array, G: Float32Array) -> None:
+    """A grid level's packed conductances ``C`` (left, right, lower, upper), diagonal ``G`` and
+    1/diagonal ``D`` (all 0 off the mask ``m``), in one pass."""
+    ny, nx = m.shape
+    for j in range(ny):
+        for i in range(nx):
+            if not m[j, i]:
+                continue
+            c, jp, kp = (i + j) & 1, j + 1, i // 2 + 1
+            C[0, c, jp, kp] = cx[j, i]
+            C[1, c, jp, kp] = cx[j, i + 1]
+            C[2, c, jp, kp] = cy[j, i]
+            C[3, c, jp, kp] = cy[j + 1, i]
+            d = dg[j, i] + cx[j, i + 1] + cx[j, i] + cy[j + 1, i] + cy[j, i]
+            G[c, jp, kp] = np.float32(d)
+            D[c, jp, kp] = np.float32(1.0 / d) if d != 0.0 else np.float32(np.inf)
 
 
 class PackedLevel:
@@ -377,14 +423,13 @@ class PackedLevel:
         ny, nx = lv.shape
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
-        m = lv.m
-        self.C = np.zeros((4,) + self.pshape, dtype=np.float32)
-        for d, a in enumerate((lv.cx[:, :-1], lv.cx[:, 1:], lv.cy[:-1, :], lv.cy[1:, :])):
-            pack(np.ascontiguousarray(np.where(m, a, 0.0), dtype=np.float32), self.C[d])
+        cx, cy = np.ascontiguousarray(lv.cx, dtype=float), np.ascontiguousarray(lv.cy, dtype=float)
+        small = _small_integers(cx, cy)
+        self.C: Conductances = np.zeros((4,) + self.pshape, dtype=np.uint8 if small else np.float32)
         self.D = np.zeros(self.pshape, dtype=np.float32)
-        pack(np.ascontiguousarray(lv.invd, dtype=np.float32), self.D)
         self.G = np.zeros(self.pshape, dtype=np.float32)
-        pack(np.ascontiguousarray(lv.diag, dtype=np.float32), self.G)
+        _encode_level(np.ascontiguousarray(lv.m), cx, cy, np.ascontiguousarray(lv.dg, dtype=float), self.C, self.D,
+                      self.G)
         self.X = np.zeros(self.pshape, dtype=np.float32)
         self.B = np.zeros(self.pshape, dtype=np.float32)
 

@@ -136,11 +136,16 @@ def test_packed_pcg_matches_the_general_path(bc):
 
 
 @pytest.mark.parametrize("first", [0, 1])
-def test_packed_coarse_level_equals_the_natural_one(stencil, first):
-    """Intermediate levels (float32 conductances, sums of fine ones) in the packed layout."""
+@pytest.mark.parametrize("scale", [1.0, 0.7])
+def test_packed_coarse_level_equals_the_natural_one(stencil, first, scale):
+    """Intermediate levels (conductances sums of fine ones: small integers held in bytes for eq. 1,
+    float32 for NAHPF-like ones) in the packed layout."""
     u, cx, cy, dg, _ = stencil
-    lv = G.Level(u, cx, cy, dg).coarsen()
+    lv = G.Level(u, scale * cx, scale * cy, dg).coarsen()
     pl = F.PackedLevel(lv)
+    assert pl.C.dtype == (np.uint8 if scale == 1.0 else np.float32)
+    assert np.array_equal(pl.G, F.PackedFine(lv.shape).to_packed(lv.diag, np.float32))
+    assert np.array_equal(pl.D, F.PackedFine(lv.shape).to_packed(lv.invd, np.float32))
     rng = np.random.default_rng(4)
     b = np.where(lv.m, rng.standard_normal(lv.shape), 0.0)
     vp = np.zeros((lv.shape[0] + 2, lv.shape[1] + 2))
@@ -158,3 +163,9 @@ def test_packed_coarse_level_equals_the_natural_one(stencil, first):
     G._residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc_ref)
     F.residual_restrict_g(X, B, pl.C, pl.G, rc)
     assert np.allclose(rc, rc_ref, rtol=0, atol=1e-4 * np.abs(rc_ref).max())
+    if scale == 1.0:  # the byte conductances give the very arithmetic of float32 ones
+        X32 = np.zeros_like(X)
+        for _ in range(2):
+            F.sweep_g(X32, B, pl.C.astype(np.float32), pl.D, first)
+        assert np.array_equal(X32, X)
+

@@ -24,6 +24,7 @@ from ._types import BoolArray, FloatArray, PointLike, Progress
 from .analytic import RoadField, field_for
 from .flatness import relative_faces
 from .gmg import GMG, HierarchyCache, Level, pcg
+from .gmg_fine import warm_up_float_levels
 from .grid import Grid
 from .guidance import ROUNDOFF, FieldStats, TraceBatch, trace_batch, unitize
 from .linear import solve_problem
@@ -216,6 +217,28 @@ def magnitudes(g: FloatArray, m: BoolArray) -> FloatArray:
     return out
 
 
+@jit
+def _central_magnitudes(Fx: FloatArray, Fy: FloatArray, m: BoolArray, out: FloatArray) -> None:
+    """|central difference -grad V| (the mean of each axis' two face fluxes) over the cells of
+    ``m`` (row-major)."""
+    n = 0
+    for j in range(m.shape[0]):
+        for i in range(m.shape[1]):
+            if m[j, i]:
+                gx = 0.5 * (Fx[j, i + 1] + Fx[j, i])
+                gy = 0.5 * (Fy[j + 1, i] + Fy[j, i])
+                out[n] = np.sqrt(gx * gx + gy * gy)
+                n += 1
+
+
+def _stats(mag: FloatArray, h: float, floor: float) -> tuple[float, float, int]:
+    """(min, median, flat count) of the magnitudes ``mag`` (reordered in place)."""
+    if not mag.size:
+        return 0.0, 0.0, 0
+    flat = int(np.count_nonzero(mag * h <= max(ROUNDOFF, floor)))
+    return float(mag.min()), float(np.median(mag, overwrite_input=True)), flat
+
+
 def raw_stats(
     V: FloatArray, g: FloatArray, domain: BoolArray, goal_cells: BoolArray, blocked: BoolArray, h: float,
     floor: float = 0.0,
@@ -224,11 +247,18 @@ def raw_stats(
     |grad V| h is below round-off (:data:`ROUNDOFF`) or below ``floor`` (10x the solver's
     relative residual: differences smaller than the equation error are solver noise)."""
     m = domain & ~goal_cells
-    if not m.any():
-        return 0.0, 0.0, 0
-    mag = magnitudes(g, m)
-    flat = int((mag * h <= max(ROUNDOFF, floor)).sum())
-    return float(mag.min()), float(np.median(mag)), flat
+    return _stats(magnitudes(g, m), h, floor)
+
+
+def flux_stats(
+    Fx: FloatArray, Fy: FloatArray, domain: BoolArray, goal_cells: BoolArray, h: float, floor: float = 0.0,
+) -> tuple[float, float, int]:
+    """:func:`raw_stats` of the central difference -grad V of the face fluxes ``Fx``, ``Fy``
+    (:func:`~hpfviz.field.sampling.face_flux`), in one compiled pass."""
+    m = np.ascontiguousarray(domain & ~goal_cells)
+    mag = np.empty(int(np.count_nonzero(m)))
+    _central_magnitudes(np.ascontiguousarray(Fx), np.ascontiguousarray(Fy), m, mag)
+    return _stats(mag, h, floor)
 
 
 def _solve(
@@ -286,11 +316,7 @@ def _solve(
     if flatness not in ("relative", "none"):
         raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
     Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
-    g_raw = np.zeros(V.shape + (2,))
-    g_raw[..., 0] = 0.5 * (Fx[:, 1:] + Fx[:, :-1])  # the central difference -grad V per cell
-    g_raw[..., 1] = 0.5 * (Fy[1:, :] + Fy[:-1, :])
-    g_raw[~prob.domain] = 0.0
-    mn, med, flat = raw_stats(V, g_raw, prob.domain, g_cells, blocked, h, floor=10.0 * info.residual)
+    mn, med, flat = flux_stats(Fx, Fy, prob.domain, g_cells, h, floor=10.0 * info.residual)
     levels = 0
     if flatness == "relative":  # a no-op when every cell is resolved
         Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="direct")
@@ -428,5 +454,6 @@ def warm_up() -> float:
             solve(dead_end, Grid(nx=20, ny=20, resolution=0.1), (0.15, 0.15), (1.85, 0.15))
             blocked, grid, start, goal, regions = _warm_up_nahpf_layout()
             solve(blocked, grid, start, goal, regions=regions)
+            warm_up_float_levels()  # deeper NAHPF hierarchies than this one's
             _WARM["done"] = True
     return time.perf_counter() - t0

@@ -488,6 +488,15 @@ class HierarchyCache:
             self.gmg = gm
 
 
+@jit
+def _assemble(x: FloatArray, domain: BoolArray, fixed: BoolArray, values: FloatArray, V: FloatArray) -> None:
+    """``V`` = the fixed values on the fixed cells, ``x`` on the other domain cells, NaN elsewhere."""
+    ny, nx = domain.shape
+    for j in range(ny):
+        for i in range(nx):
+            V[j, i] = (values[j, i] if fixed[j, i] else x[j, i]) if domain[j, i] else np.nan
+
+
 def solve_gmg_problem(
     prob: Problem, x0_grid: FloatArray | None = None, tol: float = 1e-10, progress: Progress | None = None,
     cache: HierarchyCache | None = None,
@@ -503,8 +512,9 @@ def solve_gmg_problem(
     x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, progress=progress)
     if cache is not None:
         cache.record(gm, it)
-    V = np.full(u.shape, np.nan)
-    V[prob.domain] = np.where(prob.fixed, prob.values, x)[prob.domain]
+    V = np.empty(u.shape)
+    _assemble(x, np.ascontiguousarray(prob.domain), np.ascontiguousarray(prob.fixed),
+              np.ascontiguousarray(prob.values, dtype=float), V)
     return V, SolveExtra(iterations=it, setup_s=setup, residual=res, levels=len(gm.levels),
                          reused=gm.reused_coarse)
 

@@ -22,7 +22,7 @@ only has to be a good, fixed approximation of A^-1; its rounding at 1e-7 costs n
 from __future__ import annotations
 
 from collections.abc import Hashable, Sequence
-from typing import Any, Protocol, TypeVar, overload
+from typing import Any, NamedTuple, Protocol, TypeVar, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -117,6 +117,28 @@ def sweep(X: Float32Array, B: Float32Array, code: ByteArray, D: Float32Array, fi
             o = 1 - c
             _row(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], code[c, j + 1], D[c, j + 1],
                  (j + c) & 1)
+
+
+@jit
+def _row_start(xc: Float32Array, bc: Float32Array, dc: Float32Array) -> None:
+    """The first half sweep's row from a zero iterate: the neighbour terms are all 0."""
+    for k in range(1, xc.shape[0] - 1):
+        xc[k] = bc[k] * dc[k]
+
+
+@jit
+def sweep_from_zero(X: Float32Array, B: Float32Array, code: ByteArray, D: Float32Array, first: int) -> None:
+    """:func:`sweep` of a zero iterate, whatever ``X`` holds on entry (but a zero halo): the
+    first colour is ``B D``, then the second sweeps as usual (it reads only the first)."""
+    ny = X.shape[1] - 2
+    for jj in range(ny + 1):
+        if jj < ny:
+            _row_start(X[first, jj + 1], B[first, jj + 1], D[first, jj + 1])
+        j = jj - 1
+        if j >= 0:
+            c = 1 - first
+            _row(X[c, j + 1], X[first, j + 1], X[first, j], X[first, j + 2], B[c, j + 1], code[c, j + 1],
+                 D[c, j + 1], (j + c) & 1)
 
 
 @jit
@@ -291,9 +313,12 @@ class PackedFine:
     def vcycle(self, gmg: Hierarchy, B32: Float32Array) -> Float32Array:
         """Symmetric V-cycle for the packed float32 right-hand side -> packed float32 correction
         (a work array, valid until the next call).  ``gmg`` supplies the coarse levels."""
-        Z = self.Z
-        Z.fill(0.0)
-        for _ in range(gmg.nu):
+        Z = self.Z  # no need to zero it: the first sweep starts from zero
+        if gmg.nu:
+            sweep_from_zero(Z, B32, self.code, self.D, 0)
+        else:
+            Z.fill(0.0)
+        for _ in range(gmg.nu - 1):
             sweep(Z, B32, self.code, self.D, 0)
         rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
         residual_restrict(Z, B32, self.code, rc)
@@ -360,6 +385,20 @@ def sweep_g(X: Float32Array, B: Float32Array, C: Conductances, D: Float32Array, 
                 continue
             c = first if h == 0 else 1 - first
             o = 1 - c
+            _row_g(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], C[0, c, j + 1], C[1, c, j + 1],
+                   C[2, c, j + 1], C[3, c, j + 1], D[c, j + 1], (j + c) & 1)
+
+
+@jit
+def sweep_g_from_zero(X: Float32Array, B: Float32Array, C: Conductances, D: Float32Array, first: int) -> None:
+    """:func:`sweep_g` of a zero iterate (as :func:`sweep_from_zero`)."""
+    ny = X.shape[1] - 2
+    for jj in range(ny + 1):
+        if jj < ny:
+            _row_start(X[first, jj + 1], B[first, jj + 1], D[first, jj + 1])
+        j = jj - 1
+        if j >= 0:
+            c, o = 1 - first, first
             _row_g(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], C[0, c, j + 1], C[1, c, j + 1],
                    C[2, c, j + 1], C[3, c, j + 1], D[c, j + 1], (j + c) & 1)
 
@@ -438,8 +477,11 @@ class PackedLevel:
         natural padded correction (the caller's prolongation reads that form)."""
         pack(b, self.B)
         X = self.X
-        X.fill(0.0)
-        for _ in range(gmg.nu):
+        if gmg.nu:
+            sweep_g_from_zero(X, self.B, self.C, self.D, 0)
+        else:
+            X.fill(0.0)
+        for _ in range(gmg.nu - 1):
             sweep_g(X, self.B, self.C, self.D, 0)
         rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
         residual_restrict_g(X, self.B, self.C, self.G, rc)
@@ -450,3 +492,26 @@ class PackedLevel:
         vp = gmg._buffer(("vp", k), (self.shape[0] + 2, self.shape[1] + 2))
         unpack(X, vp[1:-1, 1:-1])
         return vp
+
+
+def warm_up_float_levels() -> None:
+    """Load the float32-conductance kernels of the packed coarse levels (the NAHPF hierarchies
+    with an intermediate level run them; an eq. 1 solve loads only the byte ones) on a 4 x 4 level."""
+    n = 4
+    cx, cy = np.full((n, n + 1), 0.5), np.full((n + 1, n), 0.5)
+    cx[:, [0, n]] = 0.0
+    cy[[0, n], :] = 0.0
+    dg = np.zeros((n, n))
+    dg[0, 0] = 1.0
+    pl = PackedLevel(_Level(shape=(n, n), m=np.ones((n, n), dtype=bool), cx=cx, cy=cy, dg=dg))
+    sweep_g_from_zero(pl.X, pl.B, pl.C, pl.D, 0)
+    sweep_g(pl.X, pl.B, pl.C, pl.D, 0)
+    residual_restrict_g(pl.X, pl.B, pl.C, pl.G, np.zeros((n // 2, n // 2)))
+
+
+class _Level(NamedTuple):
+    shape: tuple[int, int]
+    m: BoolArray
+    cx: FloatArray
+    cy: FloatArray
+    dg: FloatArray

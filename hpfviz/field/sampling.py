@@ -70,12 +70,12 @@ def face_differences(
     ``dx[iy, ix] = c (V[iy, ix] - V[iy, ix-1])`` for an interior face; on wall faces the
     Dirichlet ghost value is used with conductance ``wall_c`` (0 for Neumann)."""
     ny, nx = V.shape
-    W = np.where(domain, V, 0.0)
-    dx = np.zeros((ny, nx + 1))
-    dy = np.zeros((ny + 1, nx))
-    dx[:, 1:-1] = cx[:, 1:-1] * (W[:, 1:] - W[:, :-1])
-    dy[1:-1, :] = cy[1:-1, :] * (W[1:, :] - W[:-1, :])
+    dx = np.empty((ny, nx + 1))
+    dy = np.empty((ny + 1, nx))
+    _interior_differences(np.ascontiguousarray(V, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                          np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float), dx, dy)
     if wall_c:
+        W = np.where(domain, V, 0.0)
         pad = np.zeros((ny, nx + 2), dtype=bool)
         pad[:, 1:-1] = domain
         left_in = pad[:, :-1]  # cell on the low side of face is in the domain
@@ -99,6 +99,27 @@ def face_differences(
     return dx, dy
 
 
+@jit
+def _interior_differences(V: FloatArray, domain: BoolArray, cx: FloatArray, cy: FloatArray, dx: FloatArray,
+                          dy: FloatArray) -> None:
+    """``dx``, ``dy`` of :func:`face_differences` without the wall faces (0 there), one pass;
+    cells off the domain count as 0."""
+    ny, nx = V.shape
+    for j in range(ny):
+        dx[j, 0] = dx[j, nx] = 0.0
+        for i in range(1, nx):
+            a = V[j, i] if domain[j, i] else 0.0
+            b = V[j, i - 1] if domain[j, i - 1] else 0.0
+            dx[j, i] = cx[j, i] * (a - b)
+    for i in range(nx):
+        dy[0, i] = dy[ny, i] = 0.0
+    for j in range(1, ny):
+        for i in range(nx):
+            a = V[j, i] if domain[j, i] else 0.0
+            b = V[j - 1, i] if domain[j - 1, i] else 0.0
+            dy[j, i] = cy[j, i] * (a - b)
+
+
 def face_flux(
     V: FloatArray, domain: BoolArray, cx: FloatArray, cy: FloatArray, h: float, wall_c: float = 0.0,
     wall_value: float = 1.0,
@@ -109,7 +130,9 @@ def face_flux(
     are the world's outer faces), ``Fx = -c (V[iy, ix] - V[iy, ix-1]) / h``.  Faces to cells off
     the domain are walls: 0 for Neumann (``wall_c = 0``), the Dirichlet ghost value otherwise."""
     dx, dy = face_differences(V, domain, cx, cy, wall_c, wall_value)
-    return -dx / h, -dy / h
+    dx /= -h  # -dx / h, in place
+    dy /= -h
+    return dx, dy
 
 
 def build_faces(

@@ -27,6 +27,7 @@ from collections import defaultdict
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+FAULTS = " [page faults]"
 ROOT = HERE.parent.parent
 
 # (row label, module, attribute[, class attribute]) -- parts missing in a checkout are skipped
@@ -72,11 +73,12 @@ def worker(kind: str, reps: int) -> None:
             if depth[0]:
                 return f(*a, **k)
             depth[0] += 1
-            t = time.process_time()
+            t, r0 = time.process_time(), resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             try:
                 return f(*a, **k)
             finally:
                 acc[label] += time.process_time() - t
+                acc[label + FAULTS] += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
                 depth[0] -= 1
 
         setattr(owner, name, timed)
@@ -84,7 +86,12 @@ def worker(kind: str, reps: int) -> None:
     for kd in ("cluttered", "maze"):  # every compiled kernel
         solve_field(scenario(kd, 256), method="gmg")
     sc = scenario(kind, 1024)
-    solve_field(sc, method="gmg", flatness="none")
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
+    t, w = time.process_time(), time.perf_counter()
+    solve_field(sc, method="gmg", flatness="none")  # as bench_field.py times it: the process's first at 1024²
+    first = {"first 1024² solve of the process (wall)": time.perf_counter() - w,
+             "first 1024² solve of the process (CPU)": time.process_time() - t,
+             "first: page faults": resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0.ru_minflt}
     todo = []  # every owner looked up before any wrapping (a class may be wrapped as a part too)
     for label, mod, attr, *sub in PARTS:
         owner = importlib.import_module(mod)
@@ -108,6 +115,7 @@ def worker(kind: str, reps: int) -> None:
         row["iterations"] = f.info.iterations
         row["residual"] = f.info.residual
         out.append(row)
+    out[0].update(first)
     print(json.dumps(out))
 
 
@@ -138,17 +146,31 @@ def main(argv: list[str] | None = None) -> int:
                 samples[n] += run(p, kind, args.reps)
         labels = ["whole call (wall)", "whole call (CPU)", "  of which system (page faults: memory first touched)",
                   *[p[0] for p in PARTS], "page faults (count)"]
-        print(f"\n{kind} 1024², flatness none: medians over {args.rounds * args.reps} solves (CPU s unless wall)")
+        firsts = ["first 1024² solve of the process (wall)", "first 1024² solve of the process (CPU)",
+                  "first: page faults"]
+        print(f"\n{kind} 1024², flatness none: the first 1024² solve of each worker process, medians over "
+              f"{args.rounds}")
+        for lab in firsts:
+            med = {n: statistics.median(s[lab] for s in samples[n] if lab in s) for n in samples}
+            fmt = "10.0f" if "faults" in lab else "10.4f"
+            line = f"{lab:50}" + "".join(f"{med[n]:{fmt}}" for n, _ in sides)
+            if args.baseline and med["this"] > 0:
+                line += f"  {med['baseline'] / med['this']:8.2f}x"
+            print(line)
+        print(f"then {args.reps} more solves in each, medians over {args.rounds * args.reps} (CPU s unless wall)")
         head = f"{'part':50}" + "".join(f"{n:>10}" for n, _ in sides) + ("  baseline/this" if args.baseline else "")
-        print(head)
+        print(head + "  page faults" + "".join(f"{n:>9}" for n, _ in sides))
         for lab in labels:
             med = {n: statistics.median(s.get(lab, 0.0) for s in samples[n]) for n in samples}
+            flt = {n: statistics.median(s.get(lab + FAULTS, 0) for s in samples[n]) for n in samples}
             if not any(med.values()):
                 continue
             fmt = "10.0f" if lab.startswith("page faults") else "10.4f"
             line = f"{lab:50}" + "".join(f"{med[n]:{fmt}}" for n, _ in sides)
-            if args.baseline and med["this"] > 0:
-                line += f"  {med['baseline'] / med['this']:8.2f}x"
+            if args.baseline:
+                line += f"  {med['baseline'] / med['this']:8.2f}x    " if med["this"] > 0 else " " * 15
+            if any(flt.values()):
+                line += "".join(f"{flt[n]:9.0f}" for n, _ in sides)
             print(line)
         for n in samples:
             its = sorted({int(s["iterations"]) for s in samples[n]})

@@ -169,3 +169,26 @@ def test_packed_coarse_level_equals_the_natural_one(stencil, first, scale):
             F.sweep_g(X32, B, pl.C.astype(np.float32), pl.D, first)
         assert np.array_equal(X32, X)
 
+
+
+@pytest.mark.parametrize("first", [0, 1])
+def test_a_sweep_from_zero_ignores_what_the_iterate_held(stencil, first):
+    """The V-cycles' first sweep starts from a zero iterate without zeroing it first: the fine
+    and the coarse packed kernels equal the plain sweep of a zeroed iterate (exactly)."""
+    u, cx, cy, dg, _ = stencil
+    rng = np.random.default_rng(5)
+    fine = F.PackedFine.build(u, cx, cy, dg)
+    B = fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+    garbage = fine.to_packed(rng.standard_normal(u.shape) + 3.0, np.float32)  # halo stays 0
+    ref = fine.zeros(np.float32)
+    F.sweep(ref, B, fine.code, fine.D, first)
+    F.sweep_from_zero(garbage, B, fine.code, fine.D, first)
+    assert np.array_equal(garbage, ref) and np.abs(ref).max() > 0
+    lv = G.Level(u, cx, cy, dg).coarsen()
+    pl = F.PackedLevel(lv)
+    Bc = F.PackedFine(lv.shape).to_packed(np.where(lv.m, rng.standard_normal(lv.shape), 0.0), np.float32)
+    ref_c = np.zeros(pl.pshape, np.float32)
+    X = F.PackedFine(lv.shape).to_packed(rng.standard_normal(lv.shape) - 2.0, np.float32)
+    F.sweep_g(ref_c, Bc, pl.C, pl.D, first)
+    F.sweep_g_from_zero(X, Bc, pl.C, pl.D, first)
+    assert np.array_equal(X, ref_c) and np.abs(ref_c).max() > 0

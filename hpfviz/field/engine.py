@@ -24,7 +24,7 @@ from ._types import BoolArray, FloatArray, PointLike, Progress
 from .analytic import RoadField, field_for
 from .flatness import relative_faces
 from .gmg import GMG, HierarchyCache, Level, pcg
-from .gmg_fine import warm_up_float_levels
+from .gmg_fine import warm_up_levels
 from .grid import Grid
 from .guidance import ROUNDOFF, FieldStats, TraceBatch, trace_batch, unitize
 from .linear import solve_problem
@@ -454,6 +454,6 @@ def warm_up() -> float:
             solve(dead_end, Grid(nx=20, ny=20, resolution=0.1), (0.15, 0.15), (1.85, 0.15))
             blocked, grid, start, goal, regions = _warm_up_nahpf_layout()
             solve(blocked, grid, start, goal, regions=regions)
-            warm_up_float_levels()  # deeper NAHPF hierarchies than this one's
+            warm_up_levels()  # deeper hierarchies than these solves'
             _WARM["done"] = True
     return time.perf_counter() - t0

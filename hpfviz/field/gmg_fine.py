@@ -21,7 +21,7 @@ only has to be a good, fixed approximation of A^-1; its rounding at 1e-7 costs n
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from typing import Any, NamedTuple, Protocol, TypeVar, overload
 
 import numpy as np
@@ -29,6 +29,7 @@ import numpy.typing as npt
 
 from ._jit import jit, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
+from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed
 from .pcg import CGOps, cg_iterate
 
 S = TypeVar("S", bound=np.floating[Any])
@@ -58,6 +59,8 @@ class Hierarchy(Protocol):
 
     @property
     def levels(self) -> Sequence[GridLevel]: ...
+    @property
+    def packed_levels(self) -> Mapping[int, PackedLevel]: ...
     def _buffer(self, key: Hashable, shape: tuple[int, ...]) -> FloatArray: ...
     def vcycle(self, b: FloatArray, k: int = 0) -> FloatArray: ...
 
@@ -320,10 +323,14 @@ class PackedFine:
             Z.fill(0.0)
         for _ in range(gmg.nu - 1):
             sweep(Z, B32, self.code, self.D, 0)
-        rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
-        residual_restrict(Z, B32, self.code, rc)
-        ep = gmg.vcycle(rc, 1)
-        prolong_add(Z, ep, self.D, gmg.alpha)
+        nxt = gmg.packed_levels.get(1)
+        if nxt is not None:  # packed to packed
+            residual_restrict_packed(Z, B32, self.code, nxt.B)
+            prolong_add_packed(Z, nxt.vcycle_packed(gmg, 1), self.D, gmg.alpha)
+        else:
+            rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
+            residual_restrict(Z, B32, self.code, rc)
+            prolong_add(Z, gmg.vcycle(rc, 1), self.D, gmg.alpha)
         for _ in range(gmg.nu):
             sweep(Z, B32, self.code, self.D, 1)
         return Z
@@ -474,8 +481,17 @@ class PackedLevel:
 
     def vcycle(self, gmg: Hierarchy, k: int, b: FloatArray) -> FloatArray:
         """V-cycle from level ``k`` down for the natural right-hand side ``b``; returns the
-        natural padded correction (the caller's prolongation reads that form)."""
+        natural padded correction."""
         pack(b, self.B)
+        X = self.vcycle_packed(gmg, k)
+        vp = gmg._buffer(("vp", k), (self.shape[0] + 2, self.shape[1] + 2))
+        unpack(X, vp[1:-1, 1:-1])
+        return vp
+
+    def vcycle_packed(self, gmg: Hierarchy, k: int) -> Float32Array:
+        """V-cycle from level ``k`` down for the right-hand side in ``self.B``; returns the packed
+        correction (``self.X``, valid until the next call).  The transfers to a packed next level
+        stay packed; the last level gets and gives the natural form its solve reads."""
         X = self.X
         if gmg.nu:
             sweep_g_from_zero(X, self.B, self.C, self.D, 0)
@@ -483,30 +499,40 @@ class PackedLevel:
             X.fill(0.0)
         for _ in range(gmg.nu - 1):
             sweep_g(X, self.B, self.C, self.D, 0)
-        rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
-        residual_restrict_g(X, self.B, self.C, self.G, rc)
-        ep = gmg.vcycle(rc, k + 1)
-        prolong_add(X, ep, self.D, gmg.alpha)
+        nxt = gmg.packed_levels.get(k + 1)
+        if nxt is not None:
+            residual_restrict_g_packed(X, self.B, self.C, self.G, nxt.B)
+            prolong_add_packed(X, nxt.vcycle_packed(gmg, k + 1), self.D, gmg.alpha)
+        else:
+            rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
+            residual_restrict_g(X, self.B, self.C, self.G, rc)
+            prolong_add(X, gmg.vcycle(rc, k + 1), self.D, gmg.alpha)
         for _ in range(gmg.nu):
             sweep_g(X, self.B, self.C, self.D, 1)
-        vp = gmg._buffer(("vp", k), (self.shape[0] + 2, self.shape[1] + 2))
-        unpack(X, vp[1:-1, 1:-1])
-        return vp
+        return X
 
 
-def warm_up_float_levels() -> None:
-    """Load the float32-conductance kernels of the packed coarse levels (the NAHPF hierarchies
-    with an intermediate level run them; an eq. 1 solve loads only the byte ones) on a 4 x 4 level."""
+def warm_up_levels() -> None:
+    """Load the packed coarse-level kernels that a small warm-up solve leaves out (a 4 x 4 level
+    of each conductance type): the float32 ones (NAHPF hierarchies with an intermediate level)
+    the transfers between two packed coarse levels (hierarchies of five levels and more) and the
+    natural entry of a packed level, below a natural fine level (NAHPF)."""
     n = 4
-    cx, cy = np.full((n, n + 1), 0.5), np.full((n + 1, n), 0.5)
-    cx[:, [0, n]] = 0.0
-    cy[[0, n], :] = 0.0
-    dg = np.zeros((n, n))
-    dg[0, 0] = 1.0
-    pl = PackedLevel(_Level(shape=(n, n), m=np.ones((n, n), dtype=bool), cx=cx, cy=cy, dg=dg))
-    sweep_g_from_zero(pl.X, pl.B, pl.C, pl.D, 0)
-    sweep_g(pl.X, pl.B, pl.C, pl.D, 0)
-    residual_restrict_g(pl.X, pl.B, pl.C, pl.G, np.zeros((n // 2, n // 2)))
+    for cond in (1.0, 0.5):
+        cx, cy = np.full((n, n + 1), cond), np.full((n + 1, n), cond)
+        cx[:, [0, n]] = 0.0
+        cy[[0, n], :] = 0.0
+        dg = np.zeros((n, n))
+        dg[0, 0] = 1.0
+        pl = PackedLevel(_Level(shape=(n, n), m=np.ones((n, n), dtype=bool), cx=cx, cy=cy, dg=dg))
+        sweep_g_from_zero(pl.X, pl.B, pl.C, pl.D, 0)
+        sweep_g(pl.X, pl.B, pl.C, pl.D, 0)
+        residual_restrict_g(pl.X, pl.B, pl.C, pl.G, np.zeros((n // 2, n // 2)))
+        coarse = np.zeros((2, n // 2 + 2, n // 4 + 2), dtype=np.float32)
+        residual_restrict_g_packed(pl.X, pl.B, pl.C, pl.G, coarse)
+        prolong_add_packed(pl.X, coarse, pl.D, 1.0)
+    pack(np.zeros((n, n)), pl.B)
+    unpack(pl.X, np.zeros((n + 2, n + 2))[1:-1, 1:-1])
 
 
 class _Level(NamedTuple):

@@ -37,16 +37,17 @@ PARTS = [
     ("  stencil", "hpfviz.field.problem", "Problem", "stencil"),
     ("  multigrid setup (GMG)", "hpfviz.field.gmg", "GMG"),
     ("  PCG", "hpfviz.field.gmg", "pcg"),
-    ("    fine sweeps", "hpfviz.field.gmg_fine", "sweep"),
-    ("    fine restriction", "hpfviz.field.gmg_fine", "residual_restrict"),
+    ("    fine sweeps", "hpfviz.field.gmg_fine", ("sweep", "sweep_from_zero")),
+    ("    fine restriction", "hpfviz.field.gmg_fine", ("residual_restrict", "residual_restrict_packed")),
     ("    coarse levels (V-cycle below the fine level)", "hpfviz.field.gmg", "GMG", "vcycle"),
-    ("      coarse sweeps", "hpfviz.field.gmg_fine", "sweep_g"),
-    ("    prolongation (all levels)", "hpfviz.field.gmg_fine", "prolong_add"),
+    ("    coarse levels (V-cycle below the fine level)", "hpfviz.field.gmg_fine", "PackedLevel", "vcycle_packed"),
+    ("      coarse sweeps", "hpfviz.field.gmg_fine", ("sweep_g", "sweep_g_from_zero")),
+    ("    prolongation (all levels)", "hpfviz.field.gmg_fine", ("prolong_add", "prolong_add_packed")),
     ("    CG vector kernels", "hpfviz.field.gmg_fine",
      ("update_xr", "apply_dot", "update_p", "dot32", "update_p_apply_dot")),
     ("    pack / unpack (all levels)", "hpfviz.field.gmg_fine", ("pack", "unpack", "pack_masked")),
     ("face fluxes", "hpfviz.field.engine", "face_flux"),
-    ("raw stats", "hpfviz.field.engine", "raw_stats"),
+    ("raw gradient stats", "hpfviz.field.engine", ("raw_stats", "flux_stats")),
     ("faces (build_faces)", "hpfviz.field.engine", "build_faces"),
     ("centre values", "hpfviz.field.engine", "centre_values"),
     ("magnitudes", "hpfviz.field.engine", "magnitudes"),
@@ -62,24 +63,23 @@ def worker(kind: str, reps: int) -> None:
     from hpfviz.field import solve_field
 
     acc: dict[str, float] = defaultdict(float)
+    depth: dict[str, int] = defaultdict(int)  # a part's calls under way (only the outermost is timed)
 
     def wrap(owner: object, name: str, label: str) -> None:
         f = getattr(owner, name, None)
         if f is None:
             return
-        depth = [0]
-
         def timed(*a: object, **k: object) -> object:
-            if depth[0]:
+            if depth[label]:
                 return f(*a, **k)
-            depth[0] += 1
+            depth[label] += 1
             t, r0 = time.process_time(), resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             try:
                 return f(*a, **k)
             finally:
                 acc[label] += time.process_time() - t
                 acc[label + FAULTS] += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
-                depth[0] -= 1
+                depth[label] -= 1
 
         setattr(owner, name, timed)
 
@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             for n, p in sides if r % 2 == 0 else sides[::-1]:
                 samples[n] += run(p, kind, args.reps)
         labels = ["whole call (wall)", "whole call (CPU)", "  of which system (page faults: memory first touched)",
-                  *[p[0] for p in PARTS], "page faults (count)"]
+                  *dict.fromkeys(p[0] for p in PARTS), "page faults (count)"]
         firsts = ["first 1024² solve of the process (wall)", "first 1024² solve of the process (CPU)",
                   "first: page faults"]
         print(f"\n{kind} 1024², flatness none: the first 1024² solve of each worker process, medians over "

@@ -192,3 +192,42 @@ def test_a_sweep_from_zero_ignores_what_the_iterate_held(stencil, first):
     F.sweep_g(ref_c, Bc, pl.C, pl.D, first)
     F.sweep_g_from_zero(X, Bc, pl.C, pl.D, first)
     assert np.array_equal(X, ref_c) and np.abs(ref_c).max() > 0
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.7])
+def test_packed_to_packed_transfers_equal_the_natural_ones(stencil, scale):
+    """Restriction into the next packed level's right-hand side and prolongation from its packed
+    correction do the natural-layout transfers' arithmetic exactly (odd sides: partial blocks)."""
+    from hpfviz.field import gmg_transfer as T
+
+    u, cx, cy, dg, _ = stencil
+    rng = np.random.default_rng(6)
+    fine = F.PackedFine.build(u, cx, cy, dg)
+    lv1 = G.Level(u, scale * cx, scale * cy, dg).coarsen()
+    lv2 = lv1.coarsen()
+    pack1 = F.PackedFine(lv1.shape).to_packed
+    pack2 = F.PackedFine(lv2.shape).to_packed
+    # fine -> level 1
+    B = fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+    X = fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+    rc = np.zeros(lv1.shape)
+    F.residual_restrict(X, B, fine.code, rc)
+    Bc = np.zeros((2, lv1.shape[0] + 2, (lv1.shape[1] + 1) // 2 + 2), np.float32)
+    T.residual_restrict_packed(X, B, fine.code, Bc)
+    assert np.array_equal(Bc, pack1(rc, np.float32)) and np.abs(rc).max() > 0
+    e = rng.standard_normal(lv1.shape).astype(np.float32)
+    ep = np.zeros((lv1.shape[0] + 2, lv1.shape[1] + 2))
+    ep[1:-1, 1:-1] = e
+    X2 = X.copy()
+    F.prolong_add(X, ep, fine.D, 2.0)
+    T.prolong_add_packed(X2, pack1(e, np.float32), fine.D, 2.0)
+    assert np.array_equal(X, X2)
+    # level 1 -> level 2 (byte or float32 conductances)
+    pl = F.PackedLevel(lv1)
+    B1 = pack1(np.where(lv1.m, rng.standard_normal(lv1.shape), 0.0), np.float32)
+    X1 = pack1(np.where(lv1.m, rng.standard_normal(lv1.shape), 0.0), np.float32)
+    rc2 = np.zeros(lv2.shape)
+    F.residual_restrict_g(X1, B1, pl.C, pl.G, rc2)
+    Bc2 = np.zeros((2, lv2.shape[0] + 2, (lv2.shape[1] + 1) // 2 + 2), np.float32)
+    T.residual_restrict_g_packed(X1, B1, pl.C, pl.G, Bc2)
+    assert np.array_equal(Bc2, pack2(rc2, np.float32)) and np.abs(rc2).max() > 0

@@ -209,6 +209,26 @@ def _magnitudes(g: FloatArray, m: BoolArray, out: FloatArray) -> None:
                 n += 1
 
 
+@jit
+def _min_magnitude_kernel(g: FloatArray, m: BoolArray) -> tuple[float, int]:
+    lo = np.inf
+    zeros = 0
+    for j in range(m.shape[0]):
+        for i in range(m.shape[1]):
+            if m[j, i]:
+                v = np.sqrt(g[j, i, 0] * g[j, i, 0] + g[j, i, 1] * g[j, i, 1])
+                lo = min(lo, v)
+                zeros += v == 0.0
+    return lo, zeros
+
+
+def _min_magnitude(g: FloatArray, m: BoolArray) -> tuple[float, int]:
+    """(min |g|, cells with |g| = 0) over the cells of mask ``m``: :func:`magnitudes` without
+    the array."""
+    lo, zeros = _min_magnitude_kernel(np.ascontiguousarray(g), np.ascontiguousarray(m))
+    return float(lo), int(zeros)
+
+
 def magnitudes(g: FloatArray, m: BoolArray) -> FloatArray:
     """|g| over the cells of mask ``m`` (row-major), one compiled pass (``norm(g[m], axis=1)``
     copies the vectors first)."""
@@ -324,12 +344,12 @@ def _solve(
     faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
     descent = centre_values(faces)
     inner = prob.domain & ~g_cells
-    mag = magnitudes(descent, inner) if inner.any() else np.zeros(1)
+    min_descent, zero_descent = _min_magnitude(descent, inner) if inner.any() else (0.0, 1)
     stats = FieldStats(
         min_grad=mn, median_grad=med, flat_cells=flat,
         free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),
         remedy=flatness if levels > 0 else "none", remedy_levels=levels,
-        flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
+        flat_cells_after=zero_descent, min_descent=min_descent,
     )
     info = replace(info, solve_s=time.perf_counter() - t0)
     return Field(

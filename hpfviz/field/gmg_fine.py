@@ -471,7 +471,8 @@ class PackedLevel:
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
         cx, cy = np.ascontiguousarray(lv.cx, dtype=float), np.ascontiguousarray(lv.cy, dtype=float)
         small = _small_integers(cx, cy)
-        self.C: Conductances = np.zeros((4,) + self.pshape, dtype=np.uint8 if small else np.float32)
+        shape4 = (4,) + self.pshape
+        self.C: Conductances = np.zeros(shape4, dtype=np.uint8) if small else np.zeros(shape4, dtype=np.float32)
         self.D = np.zeros(self.pshape, dtype=np.float32)
         self.G = np.zeros(self.pshape, dtype=np.float32)
         _encode_level(np.ascontiguousarray(lv.m), cx, cy, np.ascontiguousarray(lv.dg, dtype=float), self.C, self.D,

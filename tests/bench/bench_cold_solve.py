@@ -83,7 +83,10 @@ def worker(kind: str, reps: int) -> None:
 
         setattr(owner, name, timed)
 
-    for kd in ("cluttered", "maze"):  # every compiled kernel
+    from hpfviz.field.engine import warm_up
+
+    warm_up()  # every compiled kernel, as bench_field.py
+    for kd in ("cluttered", "maze"):
         solve_field(scenario(kd, 256), method="gmg")
     sc = scenario(kind, 1024)
     r0 = resource.getrusage(resource.RUSAGE_SELF)

@@ -81,10 +81,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from hpfviz.field import solve, solve_field
+    from hpfviz.field.engine import warm_up
 
     print("machine:", machine())
     print("warming up the compiled kernels ...", flush=True)
-    for kind in ("cluttered", "maze"):  # every compiled kernel (a 256^2 hierarchy has all the level kinds)
+    warm_up()  # every compiled kernel, the deeper hierarchies' too (numba's cache loads them on first use)
+    for kind in ("cluttered", "maze"):
         solve_field(scenario(kind, 256), method="gmg")
     print(f"{'layout':10} {'n':>5} {'solver':7} {'time [s]':>10} {'iters':>7} {'residual':>9} {'SOR/this':>9}  note")
     sor_sweeps_256: dict[str, int] = {}

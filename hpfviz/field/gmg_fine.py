@@ -21,17 +21,19 @@ only has to be a good, fixed approximation of A^-1; its rounding at 1e-7 costs n
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
-from typing import Any, Protocol, TypeVar, overload
+from collections.abc import Hashable, Mapping, Sequence
+from typing import Any, NamedTuple, Protocol, TypeVar, overload
 
 import numpy as np
 import numpy.typing as npt
 
 from ._jit import jit, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
+from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed
 from .pcg import CGOps, cg_iterate
 
 S = TypeVar("S", bound=np.floating[Any])
+Conductances = Float32Array | ByteArray
 
 
 class GridLevel(Protocol):
@@ -46,9 +48,7 @@ class GridLevel(Protocol):
     @property
     def cy(self) -> FloatArray: ...
     @property
-    def diag(self) -> FloatArray: ...
-    @property
-    def invd(self) -> FloatArray: ...
+    def dg(self) -> FloatArray: ...
 
 
 class Hierarchy(Protocol):
@@ -59,17 +59,28 @@ class Hierarchy(Protocol):
 
     @property
     def levels(self) -> Sequence[GridLevel]: ...
+    @property
+    def packed_levels(self) -> Mapping[int, PackedLevel]: ...
     def _buffer(self, key: Hashable, shape: tuple[int, ...]) -> FloatArray: ...
     def vcycle(self, b: FloatArray, k: int = 0) -> FloatArray: ...
 
 
 @jit
-def pack(a: AnyFloatArray, out: AnyFloatArray) -> None:
+def pack(a: AnyFloatArray | ByteArray, out: AnyFloatArray | ByteArray) -> None:
     """Natural ``a (ny, nx)`` -> packed ``out (2, ny+2, W+2)`` (halo untouched)."""
     ny, nx = a.shape
     for j in range(ny):
         for i in range(nx):
             out[(i + j) & 1, j + 1, i // 2 + 1] = a[j, i]
+
+
+@jit
+def pack_masked(a: FloatArray, m: BoolArray, out: FloatArray) -> None:
+    """``pack(where(m, a, 0), out)`` in one pass (the halo untouched)."""
+    ny, nx = a.shape
+    for j in range(ny):
+        for i in range(nx):
+            out[(i + j) & 1, j + 1, i // 2 + 1] = a[j, i] if m[j, i] else 0.0
 
 
 @jit
@@ -109,6 +120,28 @@ def sweep(X: Float32Array, B: Float32Array, code: ByteArray, D: Float32Array, fi
             o = 1 - c
             _row(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], code[c, j + 1], D[c, j + 1],
                  (j + c) & 1)
+
+
+@jit
+def _row_start(xc: Float32Array, bc: Float32Array, dc: Float32Array) -> None:
+    """The first half sweep's row from a zero iterate: the neighbour terms are all 0."""
+    for k in range(1, xc.shape[0] - 1):
+        xc[k] = bc[k] * dc[k]
+
+
+@jit
+def sweep_from_zero(X: Float32Array, B: Float32Array, code: ByteArray, D: Float32Array, first: int) -> None:
+    """:func:`sweep` of a zero iterate, whatever ``X`` holds on entry (but a zero halo): the
+    first colour is ``B D``, then the second sweeps as usual (it reads only the first)."""
+    ny = X.shape[1] - 2
+    for jj in range(ny + 1):
+        if jj < ny:
+            _row_start(X[first, jj + 1], B[first, jj + 1], D[first, jj + 1])
+        j = jj - 1
+        if j >= 0:
+            c = 1 - first
+            _row(X[c, j + 1], X[first, j + 1], X[first, j], X[first, j + 2], B[c, j + 1], code[c, j + 1],
+                 D[c, j + 1], (j + c) & 1)
 
 
 @jit
@@ -283,14 +316,21 @@ class PackedFine:
     def vcycle(self, gmg: Hierarchy, B32: Float32Array) -> Float32Array:
         """Symmetric V-cycle for the packed float32 right-hand side -> packed float32 correction
         (a work array, valid until the next call).  ``gmg`` supplies the coarse levels."""
-        Z = self.Z
-        Z.fill(0.0)
-        for _ in range(gmg.nu):
+        Z = self.Z  # no need to zero it: the first sweep starts from zero
+        if gmg.nu:
+            sweep_from_zero(Z, B32, self.code, self.D, 0)
+        else:
+            Z.fill(0.0)
+        for _ in range(gmg.nu - 1):
             sweep(Z, B32, self.code, self.D, 0)
-        rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
-        residual_restrict(Z, B32, self.code, rc)
-        ep = gmg.vcycle(rc, 1)
-        prolong_add(Z, ep, self.D, gmg.alpha)
+        nxt = gmg.packed_levels.get(1)
+        if nxt is not None:  # packed to packed
+            residual_restrict_packed(Z, B32, self.code, nxt.B)
+            prolong_add_packed(Z, nxt.vcycle_packed(gmg, 1), self.D, gmg.alpha)
+        else:
+            rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
+            residual_restrict(Z, B32, self.code, rc)
+            prolong_add(Z, gmg.vcycle(rc, 1), self.D, gmg.alpha)
         for _ in range(gmg.nu):
             sweep(Z, B32, self.code, self.D, 1)
         return Z
@@ -301,15 +341,16 @@ def pcg_packed(
     progress: Progress | None = None,
 ) -> tuple[FloatArray, int, float]:
     """Preconditioned CG in the packed layout (same contract as :func:`hpfviz.field.gmg.pcg`)."""
-    m = gmg.levels[0].m
-    B = fine.to_packed(np.where(m, b, 0.0))
+    m = np.ascontiguousarray(gmg.levels[0].m)
+    B = fine.zeros()
+    pack_masked(np.ascontiguousarray(b, dtype=float), m, B)
     X = fine.zeros()
-    if x0 is not None:
-        X = fine.to_packed(np.where(m, x0, 0.0))
-    nb = float(np.sqrt(np.vdot(B, B))) or 1.0
     Q = fine.zeros()
-    apply_dot(X, Q, fine.code)
+    if x0 is not None:
+        pack_masked(np.ascontiguousarray(x0, dtype=float), m, X)
+        apply_dot(X, Q, fine.code)
     R = B - Q
+    nb = float(np.sqrt(np.vdot(B, B))) or 1.0
     R32 = R.astype(np.float32)  # the V-cycle's right-hand side, kept equal to R by update_xr
     ops = CGOps(
         precond=lambda _R: fine.vcycle(gmg, R32),
@@ -321,23 +362,26 @@ def pcg_packed(
     )
     it, _ = cg_iterate(ops, X, R, Q, float(np.sqrt(np.vdot(R, R))) / nb, nb, tol, maxiter, progress)
     apply_dot(X, Q, fine.code)  # true residual (the recurrence drifts slightly)
-    Rt = B - Q
-    return fine.to_natural(X), it, float(np.sqrt(np.vdot(Rt, Rt))) / nb
+    np.subtract(B, Q, out=R)
+    return fine.to_natural(X), it, float(np.sqrt(np.vdot(R, R))) / nb
 
 
-# -- coarse grid levels: the same packed layout with float32 conductances -------------------------
-# (their conductances are sums of fine ones; one array per direction and colour)
+# -- coarse grid levels: the same packed layout, conductances one array per direction and colour ---
+# (sums of fine ones: small integers for eq. 1, held in bytes, which the sweeps read a quarter of;
+# float32 otherwise.  ``np.float32(c)`` converts either exactly, so both give the same arithmetic.)
 
 @jit
 def _row_g(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Array, bc: Float32Array,
-           cl: Float32Array, cr: Float32Array, cdn: Float32Array, cup: Float32Array, dc: Float32Array, s: int) -> None:
+           cl: Conductances, cr: Conductances, cdn: Conductances, cup: Conductances, dc: Float32Array,
+           s: int) -> None:
     for k in range(1, xc.shape[0] - 1):
-        v = (bc[k] + cl[k] * xm[k + s - 1] + cr[k] * xm[k + s] + cdn[k] * xd[k] + cup[k] * xu[k])
+        v = (bc[k] + np.float32(cl[k]) * xm[k + s - 1] + np.float32(cr[k]) * xm[k + s]
+             + np.float32(cdn[k]) * xd[k] + np.float32(cup[k]) * xu[k])
         xc[k] = v * dc[k]
 
 
 @jit
-def sweep_g(X: Float32Array, B: Float32Array, C: Float32Array, D: Float32Array, first: int) -> None:
+def sweep_g(X: Float32Array, B: Float32Array, C: Conductances, D: Float32Array, first: int) -> None:
     """Red-black sweep of a packed coarse level; ``C (4, 2, ny+2, W+2)`` the left, right, lower,
     upper conductances, ``D`` 1/diagonal (0 off the unknowns)."""
     ny = X.shape[1] - 2
@@ -353,7 +397,22 @@ def sweep_g(X: Float32Array, B: Float32Array, C: Float32Array, D: Float32Array, 
 
 
 @jit
-def residual_restrict_g(X: Float32Array, B: Float32Array, C: Float32Array, G: Float32Array, rc: FloatArray) -> None:
+def sweep_g_from_zero(X: Float32Array, B: Float32Array, C: Conductances, D: Float32Array, first: int) -> None:
+    """:func:`sweep_g` of a zero iterate (as :func:`sweep_from_zero`)."""
+    ny = X.shape[1] - 2
+    for jj in range(ny + 1):
+        if jj < ny:
+            _row_start(X[first, jj + 1], B[first, jj + 1], D[first, jj + 1])
+        j = jj - 1
+        if j >= 0:
+            c, o = 1 - first, first
+            _row_g(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], C[0, c, j + 1], C[1, c, j + 1],
+                   C[2, c, j + 1], C[3, c, j + 1], D[c, j + 1], (j + c) & 1)
+
+
+@jit
+def residual_restrict_g(X: Float32Array, B: Float32Array, C: Conductances, G: Float32Array,
+                        rc: FloatArray) -> None:
     """``rc`` = 2x2 block sums of ``B - A X`` on a packed coarse level (``G`` the diagonal)."""
     ny = X.shape[1] - 2
     W = X.shape[2] - 2
@@ -366,8 +425,41 @@ def residual_restrict_g(X: Float32Array, B: Float32Array, C: Float32Array, G: Fl
             bc, g, out = B[c, j + 1], G[c, j + 1], rc[j // 2]
             cl, cr, cdn, cup = C[0, c, j + 1], C[1, c, j + 1], C[2, c, j + 1], C[3, c, j + 1]
             for k in range(1, W + 1):
-                out[k - 1] += (bc[k] - g[k] * xc[k] + cl[k] * xm[k + s - 1] + cr[k] * xm[k + s]
-                               + cdn[k] * xd[k] + cup[k] * xu[k])
+                out[k - 1] += (bc[k] - g[k] * xc[k] + np.float32(cl[k]) * xm[k + s - 1]
+                               + np.float32(cr[k]) * xm[k + s] + np.float32(cdn[k]) * xd[k]
+                               + np.float32(cup[k]) * xu[k])
+
+
+@jit
+def _small_integers(cx: FloatArray, cy: FloatArray) -> bool:
+    """Every conductance an integer in 0..255 (then they fit the byte arrays)."""
+    for a in (cx, cy):
+        for j in range(a.shape[0]):
+            for i in range(a.shape[1]):
+                c = a[j, i]
+                if not (0.0 <= c <= 255.0 and c == np.floor(c)):
+                    return False
+    return True
+
+
+@jit
+def _encode_level(m: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, C: Conductances,
+                  D: Float32Array, G: Float32Array) -> None:
+    """A grid level's packed conductances ``C`` (left, right, lower, upper), diagonal ``G`` and
+    1/diagonal ``D`` (all 0 off the mask ``m``), in one pass."""
+    ny, nx = m.shape
+    for j in range(ny):
+        for i in range(nx):
+            if not m[j, i]:
+                continue
+            c, jp, kp = (i + j) & 1, j + 1, i // 2 + 1
+            C[0, c, jp, kp] = cx[j, i]
+            C[1, c, jp, kp] = cx[j, i + 1]
+            C[2, c, jp, kp] = cy[j, i]
+            C[3, c, jp, kp] = cy[j + 1, i]
+            d = dg[j, i] + cx[j, i + 1] + cx[j, i] + cy[j + 1, i] + cy[j, i]
+            G[c, jp, kp] = np.float32(d)
+            D[c, jp, kp] = np.float32(1.0 / d) if d != 0.0 else np.float32(np.inf)
 
 
 class PackedLevel:
@@ -377,31 +469,76 @@ class PackedLevel:
         ny, nx = lv.shape
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
-        m = lv.m
-        self.C = np.zeros((4,) + self.pshape, dtype=np.float32)
-        for d, a in enumerate((lv.cx[:, :-1], lv.cx[:, 1:], lv.cy[:-1, :], lv.cy[1:, :])):
-            pack(np.ascontiguousarray(np.where(m, a, 0.0), dtype=np.float32), self.C[d])
+        cx, cy = np.ascontiguousarray(lv.cx, dtype=float), np.ascontiguousarray(lv.cy, dtype=float)
+        small = _small_integers(cx, cy)
+        shape4 = (4,) + self.pshape
+        self.C: Conductances = np.zeros(shape4, dtype=np.uint8) if small else np.zeros(shape4, dtype=np.float32)
         self.D = np.zeros(self.pshape, dtype=np.float32)
-        pack(np.ascontiguousarray(lv.invd, dtype=np.float32), self.D)
         self.G = np.zeros(self.pshape, dtype=np.float32)
-        pack(np.ascontiguousarray(lv.diag, dtype=np.float32), self.G)
+        _encode_level(np.ascontiguousarray(lv.m), cx, cy, np.ascontiguousarray(lv.dg, dtype=float), self.C, self.D,
+                      self.G)
         self.X = np.zeros(self.pshape, dtype=np.float32)
         self.B = np.zeros(self.pshape, dtype=np.float32)
 
     def vcycle(self, gmg: Hierarchy, k: int, b: FloatArray) -> FloatArray:
         """V-cycle from level ``k`` down for the natural right-hand side ``b``; returns the
-        natural padded correction (the caller's prolongation reads that form)."""
+        natural padded correction."""
         pack(b, self.B)
-        X = self.X
-        X.fill(0.0)
-        for _ in range(gmg.nu):
-            sweep_g(X, self.B, self.C, self.D, 0)
-        rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
-        residual_restrict_g(X, self.B, self.C, self.G, rc)
-        ep = gmg.vcycle(rc, k + 1)
-        prolong_add(X, ep, self.D, gmg.alpha)
-        for _ in range(gmg.nu):
-            sweep_g(X, self.B, self.C, self.D, 1)
+        X = self.vcycle_packed(gmg, k)
         vp = gmg._buffer(("vp", k), (self.shape[0] + 2, self.shape[1] + 2))
         unpack(X, vp[1:-1, 1:-1])
         return vp
+
+    def vcycle_packed(self, gmg: Hierarchy, k: int) -> Float32Array:
+        """V-cycle from level ``k`` down for the right-hand side in ``self.B``; returns the packed
+        correction (``self.X``, valid until the next call).  The transfers to a packed next level
+        stay packed; the last level gets and gives the natural form its solve reads."""
+        X = self.X
+        if gmg.nu:
+            sweep_g_from_zero(X, self.B, self.C, self.D, 0)
+        else:
+            X.fill(0.0)
+        for _ in range(gmg.nu - 1):
+            sweep_g(X, self.B, self.C, self.D, 0)
+        nxt = gmg.packed_levels.get(k + 1)
+        if nxt is not None:
+            residual_restrict_g_packed(X, self.B, self.C, self.G, nxt.B)
+            prolong_add_packed(X, nxt.vcycle_packed(gmg, k + 1), self.D, gmg.alpha)
+        else:
+            rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
+            residual_restrict_g(X, self.B, self.C, self.G, rc)
+            prolong_add(X, gmg.vcycle(rc, k + 1), self.D, gmg.alpha)
+        for _ in range(gmg.nu):
+            sweep_g(X, self.B, self.C, self.D, 1)
+        return X
+
+
+def warm_up_levels() -> None:
+    """Load the packed coarse-level kernels that a small warm-up solve leaves out (a 4 x 4 level
+    of each conductance type): the float32 ones (NAHPF hierarchies with an intermediate level)
+    the transfers between two packed coarse levels (hierarchies of five levels and more) and the
+    natural entry of a packed level, below a natural fine level (NAHPF)."""
+    n = 4
+    for cond in (1.0, 0.5):
+        cx, cy = np.full((n, n + 1), cond), np.full((n + 1, n), cond)
+        cx[:, [0, n]] = 0.0
+        cy[[0, n], :] = 0.0
+        dg = np.zeros((n, n))
+        dg[0, 0] = 1.0
+        pl = PackedLevel(_Level(shape=(n, n), m=np.ones((n, n), dtype=bool), cx=cx, cy=cy, dg=dg))
+        sweep_g_from_zero(pl.X, pl.B, pl.C, pl.D, 0)
+        sweep_g(pl.X, pl.B, pl.C, pl.D, 0)
+        residual_restrict_g(pl.X, pl.B, pl.C, pl.G, np.zeros((n // 2, n // 2)))
+        coarse = np.zeros((2, n // 2 + 2, n // 4 + 2), dtype=np.float32)
+        residual_restrict_g_packed(pl.X, pl.B, pl.C, pl.G, coarse)
+        prolong_add_packed(pl.X, coarse, pl.D, 1.0)
+    pack(np.zeros((n, n)), pl.B)
+    unpack(pl.X, np.zeros((n + 2, n + 2))[1:-1, 1:-1])
+
+
+class _Level(NamedTuple):
+    shape: tuple[int, int]
+    m: BoolArray
+    cx: FloatArray
+    cy: FloatArray
+    dg: FloatArray

@@ -4,6 +4,8 @@ belief and field."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 import viser
@@ -114,3 +116,75 @@ def test_the_metrics_table_shows_the_sensing_rows_only_for_sensed_runs():
     rows = dict(metric_rows([SimpleNamespace(metrics=plain), SimpleNamespace(metrics=sensed)]))
     assert rows["replans"] == "re-plans" and rows["resolve_ms_median"] == "re-solve median [ms]"
     assert "discovered_cells" in rows
+
+
+def _marks(handle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(x grid, the run's distance line, its re-plan series)`` of a distance plot with one run."""
+    x, line, marks = handle.data
+    return np.asarray(x), np.asarray(line), np.asarray(marks)
+
+
+def test_the_distance_plot_marks_each_replan_on_the_runs_line(lab, sensed_run):
+    sc, field, chunks, res = sensed_run
+    track = chunks[0][3]["sensing"]
+    replans = np.asarray(track.replan_times)
+    assert len(replans) == res.metrics["replans"] >= 2
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "r1", "controller": "kinematic", "color": "#0072B2", "robot": "point"}])
+    for t, x, u, extra in chunks:
+        lab.push_samples("r1", t, x, u, extra)
+    lab.flush()
+    h = lab.plots.handles["distance"]
+    labels = [s["label"] for s in h.series]
+    assert labels == ["t [s]", "kinematic", "kinematic re-plans"]
+    mark = h.series[2]
+    # points only, left out of the y auto-range (uPlot's range does not survive NaN)
+    assert mark["width"] == 0 and mark["auto"] is False and mark["points"]["show"] is True
+    assert mark["stroke"] == h.series[1]["stroke"]
+    x, line, marks = _marks(h)
+    assert np.all(np.diff(x) > 0) and x[-1] == pytest.approx(res.t[-1])
+    shown = ~np.isnan(marks)
+    assert np.array_equal(x[shown], replans)  # every re-plan, at its own time
+    d = np.hypot(res.states[:, 0] - sc.goal[0], res.states[:, 1] - sc.goal[1])
+    assert np.allclose(marks[shown], np.interp(replans, res.t, d), rtol=1e-12)
+    assert np.array_equal(marks[shown], line[shown])  # on the run's line
+    assert np.allclose(line, np.interp(x, res.t, d), rtol=1e-12)
+    # the other plots share the grid; their series count is unchanged
+    assert all(np.array_equal(lab.plots.handles[k].data[0], x) for k in lab.plots.handles)
+    assert len(lab.plots.handles["speed"].data) == 2
+
+    half = float(replans[len(replans) // 2])
+    lab.seek(half)  # scrub back: only the re-plans up to the playhead
+    lab.flush()
+    x, _, marks = _marks(h)
+    assert x[-1] == pytest.approx(half)
+    assert np.array_equal(x[~np.isnan(marks)], replans[replans <= half])
+    data = lab.plot_data()  # the read-back answers what was sent
+    assert np.array_equal(data["distance"][2], marks, equal_nan=True)
+
+
+def test_replan_marks_are_redrawn_at_the_plot_rate_while_live(lab, sensed_run):
+    sc, field, chunks, res = sensed_run
+    replans = np.asarray(chunks[0][3]["sensing"].replan_times)
+    lab.plots.interval = 0.4
+    lab.set_field(field, sc)
+    lab.begin_runs([{"id": "r1", "controller": "kinematic", "color": "#0072B2", "robot": "point"}])
+    t_cut = float(replans[len(replans) // 2])
+    head = [c for c in chunks if c[0][-1] <= t_cut]
+    for t, x, u, extra in head:
+        lab.push_samples("r1", t, x, u, extra)
+    lab.flush()
+    h = lab.plots.handles["distance"]
+    x0, _, m0 = _marks(h)
+    n0 = int((~np.isnan(m0)).sum())
+    assert n0 == int((replans <= x0[-1] + 1e-9).sum()) >= 1
+    for t, x, u, extra in chunks[len(head):]:
+        lab.push_samples("r1", t, x, u, extra)
+    lab.flush()  # within the interval: the plot waits (owed), the playhead moved on
+    assert lab.playhead == pytest.approx(res.t[-1])
+    assert np.array_equal(_marks(h)[2], m0, equal_nan=True)
+    time.sleep(0.45)
+    lab.flush()
+    x1, _, m1 = _marks(h)
+    assert x1[-1] == pytest.approx(res.t[-1])
+    assert int((~np.isnan(m1)).sum()) == len(replans) > n0

@@ -16,6 +16,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -379,6 +380,7 @@ class LabScene:
             track = extra.get("sensing") if extra else None
             if track is not None and run_id in self.runs.traces:
                 self.sensing.add(run_id, track)
+                self.plots.stale = run_id not in self.plots.marked or self.plots.stale  # its re-plan marks
             changed, relabel = self.runs.push(run_id, t, states, controls, ex, extra)
             if relabel:
                 self.plots.stale = True  # relabel the control plot
@@ -497,7 +499,7 @@ class LabScene:
             if self.plots.stale:
                 self.plots.stale = False
                 self.plots.sig = None
-                self.plots.build(runs.in_order())
+                self.plots.build(runs.in_order(), list(self.sensing.tracks))
             runs.merge()
             tmax = runs.tmax()
             t_show = tl.advance(dt, tmax)
@@ -514,8 +516,10 @@ class LabScene:
                     self._dirty = True  # trajectories or the slider owed: a later frame draws them
             if self.sensing.owed:
                 self._dirty = True
-            sig = (round(t_show, 6), tuple(len(r.t) for r in runs.traces.values()), self.state.mode)
-            if self.plots.refresh(runs.in_order, t_show, sig, now, tl.follow):
+            sig = (round(t_show, 6), tuple(len(r.t) for r in runs.traces.values()), self.state.mode,
+                   self.sensing.replan_count())
+            marks = partial(self.sensing.replans, t_show, self.plots.marked)
+            if self.plots.refresh(runs.in_order, t_show, sig, now, tl.follow, marks):
                 self._dirty = True  # plot still owed: come back next tick
             return True
 
@@ -534,7 +538,8 @@ class LabScene:
             self._take_inbox()
             if t_show is None:
                 t_show = self.playhead
-            return plot_data(self.runs.in_order(), t_show, self.plots.plot_points)
+            return plot_data(self.runs.in_order(), t_show, self.plots.plot_points,
+                             self.sensing.replans(t_show, self.plots.marked))
 
     def run_ids(self) -> list[str]:
         with self.lock:

@@ -6,7 +6,8 @@ cells grey, seen-free cells a light veil, seen-occupied cells red), ``/sensing/r
 the scan at the robot's pose, line segments: returns red, misses pale blue), and the field arrows
 (``/field/arrows``, redrawn from the run's field frames, so they change at each re-plan).  The
 movers' meshes (``/layout/movers/<k>``) are moved to where the movers are at the playhead.  The
-Plots tab gains "re-solve time [ms]" (one point per re-plan up to the playhead).
+Plots tab gains "re-solve time [ms]" (one point per re-plan up to the playhead), and the distance
+plot marks every tracked run's re-plans (:meth:`replans`, drawn by :mod:`.plots`).
 
 The layer follows one run, the first of the comparison that has a :class:`SensedTrack`.  Every
 drawing is keyed by what it shows (diffs applied, frame index, playhead), so scrubbing back redraws
@@ -75,6 +76,15 @@ class SensingLayer:
         self._keys.clear()
         self.shown = {}
         self.layout.place_movers([(0.0, 0.0)] * len(self.layout.movers))
+
+    def replans(self, t: float, only) -> dict[str, list[float]]:
+        """The re-plan times [s] at or before ``t`` of every tracked run whose id is in ``only``
+        (the distance plot's re-plan marks)."""
+        return {rid: track.replans_until(t)[0] for rid, track in self.tracks.items() if rid in only}
+
+    def replan_count(self) -> int:
+        """Re-plans recorded so far by all tracked runs (a change redraws the plots)."""
+        return sum(len(track.replan_times) for track in self.tracks.values())
 
     def focus(self, order: list[str]) -> tuple[str, SensedTrack] | None:
         for rid in order:

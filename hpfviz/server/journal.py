@@ -1,6 +1,10 @@
 """What one session writes to the lab's :class:`~hpfviz.server.store.Store`, and how its runs
 come back from it: the session calls its :class:`SessionJournal` at each accepted edit, at the
-start of a comparison and at the end of each run; every call returns after the commit."""
+start of a comparison and at the end of each run; every call returns after the commit.
+
+A sensed or moving-world run also leaves its history (:mod:`hpfviz.server.sensedhistory`); it
+comes back with the lidar and the true world of the scenario revision the run ran on, so the
+belief route answers after a restart what it answered before."""
 
 from __future__ import annotations
 
@@ -8,11 +12,12 @@ import copy
 import json
 import logging
 from collections import OrderedDict
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from ..maps import Frame
 from . import engine
 from .runs import RunRecord
+from .sensedhistory import decode_track, encode_track
 from .store import Store, StoredRun, decode_result, encode_result
 
 log = logging.getLogger("hpfviz.server")
@@ -46,7 +51,14 @@ class SessionJournal:
 
     def run_finished(self, rec: RunRecord) -> None:
         blob = encode_result(rec.result) if rec.result is not None else None
-        self.store.finish_run(self.sid, rec.id, stored_info(rec), blob)
+        history = None
+        if rec.sensing is not None:
+            history, dropped = encode_track(rec.sensing)
+            if history is None:
+                log.warning("run %s: its history exceeds the store's cap; it is not kept", rec.id)
+            elif dropped:
+                log.info("run %s: %d field frames thinned out of its stored history (size cap)", rec.id, dropped)
+        self.store.finish_run(self.sid, rec.id, stored_info(rec), blob, history)
 
     def runs_dropped(self, run_ids: Iterable[str]) -> None:
         ids = list(run_ids)
@@ -96,9 +108,44 @@ class DurableRun(RunRecord):
         super().finish(status, result, error)
 
 
-def restore_runs(stored: list[StoredRun]) -> OrderedDict[str, RunRecord]:
-    """The run records a stored session had (a run that was in flight is ``cancelled``)."""
+def _sensors(scenario_at: Callable[[int], str | None] | None):
+    """``revision -> (lidar or None, world or None)`` of the scenario revision a run ran on,
+    each revision read once; (None, None) when it is not kept or no longer loads."""
+    from ..sim.sensed import world_of
+
+    seen: dict[int | None, tuple] = {}
+
+    def at(revision: int | None) -> tuple:
+        if revision not in seen:
+            seen[revision] = (None, None)
+            text = None if revision is None or scenario_at is None else scenario_at(revision)
+            if text is not None:
+                try:
+                    scenario = load_scenario_json(text)
+                    sensor = getattr(scenario, "sensor", None)
+                    seen[revision] = (None if sensor is None else sensor.to_spec(), world_of(scenario))
+                except Exception:  # noqa: BLE001 - the run's belief still comes back, without rays
+                    log.exception("revision %s: its scenario no longer gives a world", revision)
+        return seen[revision]
+
+    return at
+
+
+def _history(row: StoredRun, revision: int | None, sensors):
+    try:
+        return decode_track(row.history, *sensors(revision)) if row.history is not None else None
+    except Exception:  # noqa: BLE001 - a damaged blob loses that run's belief history, not the session
+        log.exception("run %s: stored history unreadable", row.run_id)
+        return None
+
+
+def restore_runs(stored: list[StoredRun], scenario_at: Callable[[int], str | None] | None = None
+                 ) -> OrderedDict[str, RunRecord]:
+    """The run records a stored session had (a run that was in flight is ``cancelled``);
+    ``scenario_at(revision)``: the session's scenario JSON of a revision (None when not kept),
+    for the lidar and the world of a sensed run's history."""
     out: OrderedDict[str, RunRecord] = OrderedDict()
+    sensors = _sensors(scenario_at)
     for row in stored:
         info = row.info
         revision = row.revision if row.revision is not None else info.get("revision")
@@ -113,6 +160,7 @@ def restore_runs(stored: list[StoredRun]) -> OrderedDict[str, RunRecord]:
             except Exception:  # noqa: BLE001 - a damaged blob loses that run's samples, not the session
                 log.exception("run %s: stored trajectory unreadable", row.run_id)
         rec.finish(status, result=result, error=info.get("error"))
+        rec.sensing = _history(row, revision, sensors)
         if result is None:
             rec.metrics = dict(info.get("metrics") or {})
             rec.t_now = float(info.get("t") or 0.0)

@@ -25,6 +25,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -206,7 +207,8 @@ class SessionManager:
                 raise SessionNotFound(sid)
             scenario, blocked, fallback = self._stored_scenario(stored.scenario)
             session = self._new_session(sid, scenario, blocked, view_id=stored.view_id)
-            session.restore(stored.revision, restore_runs(stored.runs), stored.student_name)
+            session.restore(stored.revision, restore_runs(stored.runs, partial(self.store.scenario_at, sid)),
+                            stored.student_name)
             if stored.maps:
                 session.maps.restore(stored.maps)
             if fallback:  # the stored layout cannot be used any more: the one in force is recorded

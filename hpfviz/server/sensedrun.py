@@ -41,15 +41,19 @@ STATE_NAMES = {UNKNOWN: "unknown", FREE: "free", OCCUPIED: "occupied"}
 @dataclass(frozen=True)
 class FieldFrame:
     """The guidance the robot followed from ``t`` [s] on: arrows from ``tails`` to ``heads``
-    (N, 2) [m], float32, every ``stride``-th cell."""
+    (N, 2) [m], float32, every ``stride``-th cell.  ``unit``: the arrows as
+    :meth:`unit_arrows` gives them, when they were read back as such (a stored run's)."""
 
     t: float
     tails: np.ndarray
     heads: np.ndarray
     stride: int
+    unit: np.ndarray | None = None
 
     def unit_arrows(self) -> np.ndarray:
         """``(N, 4)``: x, y [m] and the unit direction of each arrow."""
+        if self.unit is not None:
+            return self.unit
         d = (self.heads - self.tails).astype(float)
         n = np.hypot(d[:, 0], d[:, 1])
         n[n == 0] = 1.0
@@ -73,6 +77,8 @@ class SensedTrack:
         self.resolution = float(resolution)
         self.lidar = lidar
         self.world = world
+        #: the run had a sensor (a stored run's track may lack its lidar: see sensedhistory)
+        self.sensor = lidar is not None
         self.lock = threading.Lock()
         self.diffs: list = []
         self.replan_times: list[float] = []
@@ -151,7 +157,7 @@ class SensedTrack:
         """``{"replan_times", "resolve_ms", "sensor", "belief_shape"}`` (the run JSON's ``sensing``)."""
         with self.lock:
             return {"replan_times": list(self.replan_times), "resolve_ms": list(self.resolve_ms),
-                    "sensor": self.lidar is not None,
+                    "sensor": self.sensor,
                     "belief_shape": None if self.shape is None else list(self.shape)}
 
     def rays_at(self, pose: tuple[float, float, float], t: float) -> tuple[np.ndarray, np.ndarray] | None:

@@ -8,7 +8,8 @@ What is stored
   as the full scenario JSON, so the scenario in force and the undo history survive a restart;
 * ``runs``: each run a session asked for (controller, parameters, colour, status, metrics, the
   scenario revision it runs on) and, once finished, its trajectory as an ``.npz`` of float32
-  arrays (``encode_result``);
+  arrays (``encode_result``) and, for a sensed or moving-world run, its ``history`` (re-plans,
+  belief changes, field frames: ``hpfviz.server.sensedhistory``, at most 1 MiB a run);
 * ``meta``: the server's own keys (the teacher's token, the layout new sessions start on).
 
 Writes are one transaction each and return after their commit: a caller answers a request only
@@ -74,8 +75,13 @@ def _v4(db: sqlite3.Connection) -> None:
     db.execute("ALTER TABLE runs ADD COLUMN revision INTEGER")
 
 
+def _v5(db: sqlite3.Connection) -> None:
+    """A sensed or moving-world run's history (NULL for other runs and runs recorded before)."""
+    db.execute("ALTER TABLE runs ADD COLUMN history BLOB")
+
+
 #: ``MIGRATIONS[k]`` turns a version-``k`` file into version ``k + 1`` (version 0: an empty file).
-MIGRATIONS: list[Callable[[sqlite3.Connection], None]] = [_v1, _v2, _v3, _v4]
+MIGRATIONS: list[Callable[[sqlite3.Connection], None]] = [_v1, _v2, _v3, _v4, _v5]
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
@@ -88,6 +94,7 @@ class StoredRun:
     request: dict[str, Any]
     trajectory: bytes | None
     revision: int | None = None
+    history: bytes | None = None
 
 
 @dataclass
@@ -106,7 +113,10 @@ class StoredSession:
 
 def encode_result(result) -> bytes:
     """A finished run's :class:`hpfviz.sim.SimResult` as a compact ``.npz``: the series as
-    float32, the rest (status, events, metrics, names) as one JSON string."""
+    float32, the rest (status, events, metrics, names) as one JSON string.  A run that
+    re-planned (``result.history``) keeps its times as float64: the belief route finds the sample
+    at or before a time t by them, and float32 times would move it by one sample at the re-plan
+    times themselves."""
     from .engine import jsonable
 
     arrays = {"t": result.t, "states": result.states, "controls": result.controls}
@@ -122,6 +132,8 @@ def encode_result(result) -> bytes:
     }
     buf = io.BytesIO()
     packed: dict[str, Any] = {k: np.asarray(v, dtype=np.float32) for k, v in arrays.items()}
+    if getattr(result, "history", None) is not None:
+        packed["t"] = np.asarray(result.t, dtype=np.float64)
     packed["meta"] = np.array(json.dumps(jsonable(meta)))
     np.savez_compressed(buf, **packed)
     return buf.getvalue()
@@ -212,12 +224,12 @@ class Store:
                 "ORDER BY r.revision DESC LIMIT 1", (sid,)).fetchone()
             if row is None:
                 return None
-            runs = self._db.execute("SELECT run_id, seq, status, info, request, trajectory, revision FROM runs "
-                                    "WHERE session_id = ? ORDER BY seq", (sid,)).fetchall()
+            runs = self._db.execute("SELECT run_id, seq, status, info, request, trajectory, revision, history "
+                                    "FROM runs WHERE session_id = ? ORDER BY seq", (sid,)).fetchall()
         sid_, view_id, name, created, last_edit, last_active, revision, scenario, maps = row
         out = StoredSession(sid_, view_id, name, created, last_edit, last_active, revision, scenario,
                             maps=json.loads(maps) if maps else None)
-        out.runs = [StoredRun(r[0], r[1], r[2], json.loads(r[3]), json.loads(r[4]), r[5], r[6]) for r in runs]
+        out.runs = [StoredRun(r[0], r[1], r[2], json.loads(r[3]), json.loads(r[4]), r[5], r[6], r[7]) for r in runs]
         return out
 
     def revisions(self, sid: str, limit: int = 100) -> list[tuple[int, str]]:
@@ -285,11 +297,12 @@ class Store:
                             for rid, seq, info in runs])
             db.execute("UPDATE sessions SET last_active = ? WHERE id = ?", (now, sid))
 
-    def finish_run(self, sid: str, run_id: str, info: dict, trajectory: bytes | None) -> None:
+    def finish_run(self, sid: str, run_id: str, info: dict, trajectory: bytes | None,
+                   history: bytes | None = None) -> None:
         with self._tx() as db:
-            db.execute("UPDATE runs SET status = ?, info = ?, trajectory = ?, finished = ? "
+            db.execute("UPDATE runs SET status = ?, info = ?, trajectory = ?, history = ?, finished = ? "
                        "WHERE session_id = ? AND run_id = ?",
-                       (info["status"], json.dumps(info), trajectory, self.clock(), sid, run_id))
+                       (info["status"], json.dumps(info), trajectory, history, self.clock(), sid, run_id))
 
     def delete_runs(self, sid: str, run_ids: Iterable[str]) -> None:
         with self._tx() as db:
@@ -332,11 +345,12 @@ class Store:
         return out
 
     def sizes(self) -> dict[str, int]:
-        """Bytes each session holds (scenario revisions, run records and trajectories)."""
+        """Bytes each session holds (scenario revisions, run records, trajectories and histories)."""
         with self._lock:
             rows = self._db.execute(
                 "SELECT s.id, COALESCE((SELECT SUM(LENGTH(scenario)) FROM revisions WHERE session_id = s.id), 0) "
-                "+ COALESCE((SELECT SUM(LENGTH(info) + LENGTH(request) + COALESCE(LENGTH(trajectory), 0)) "
+                "+ COALESCE((SELECT SUM(LENGTH(info) + LENGTH(request) + COALESCE(LENGTH(trajectory), 0) "
+                "+ COALESCE(LENGTH(history), 0)) "
                 "FROM runs WHERE session_id = s.id), 0) FROM sessions s").fetchall()
         return {sid: int(n) for sid, n in rows}
 

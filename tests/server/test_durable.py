@@ -28,14 +28,14 @@ def test_a_version_1_file_is_migrated(tmp_path):
     db.commit()
     db.close()
     st = Store(path)
-    assert st.version == store_mod.SCHEMA_VERSION == 4
+    assert st.version == store_mod.SCHEMA_VERSION == 5
     got = st.load("s1")
     assert (got.view_id, got.revision, got.student_name, got.last_active, got.maps) == ("v1", 0, None, 20.0, None)
     assert st.find("v1") == ("s1", True) and st.find("s1") == ("s1", False)
     st.set_meta("k", "v")
     assert st.get_meta("k") == "v"
     st.close()
-    assert Store(path).version == 4  # opening again migrates nothing
+    assert Store(path).version == 5  # opening again migrates nothing
 
 
 def test_a_version_3_file_keeps_its_runs_with_an_unknown_revision(tmp_path):
@@ -52,7 +52,7 @@ def test_a_version_3_file_keeps_its_runs_with_an_unknown_revision(tmp_path):
     db.commit()
     db.close()
     st = Store(path)
-    assert st.version == 4
+    assert st.version == 5
     (run,) = st.load("s1").runs
     assert (run.run_id, run.status, run.revision) == ("r1", "reached", None)
     assert st.summaries()[0]["runs"][0]["revision"] is None

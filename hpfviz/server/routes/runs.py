@@ -144,9 +144,10 @@ def belief(request: Request, sid: str, run_id: str,
     free / 2 occupied, at most 2 nx ny integers), its ``counts`` and ``discovered_cells``, the
     re-plans up to t (``replan_times`` [s], ``resolve_ms``), the ``field`` the robot followed
     then (``arrows`` [[x, y, ux, uy]], at most 400), the ``rays`` of its scan at its pose
-    (``origin``, ``endpoints``, ``hit``) and the ``movers``' offsets [m].  409 for a run
-    without a sensor or movers, and for a run brought back from the database (only its metrics
-    and samples are stored)."""
+    (``origin``, ``endpoints``, ``hit``) and the ``movers``' offsets [m].  A run brought back
+    from the database answers the same from its stored history.  409 for a run without a sensor
+    or movers, and for a stored run without a history (recorded by an older hpfviz, or one whose
+    history exceeded the store's cap)."""
     from ..sensedrun import belief_payload
 
     s = session_of(request, sid)
@@ -154,7 +155,7 @@ def belief(request: Request, sid: str, run_id: str,
     track = rec.sensing
     if track is None:
         raise HTTPException(409, f"run {rec.id} keeps no belief: its scenario has no sensor or moving obstacles, "
-                            "or the run was brought back from the database")
+                            "or the run was brought back from the database without its history")
     ts, states, _ = rec.arrays()
     names = list(rec.result.state_names) if rec.result is not None else list(rec.state_names)
     when = float(ts[-1]) if t is None and len(ts) else float(t or 0.0)

@@ -9,7 +9,9 @@ What is stored (one ``.npz``, compressed, no pickles):
   delta-coded (int32: consecutive indices of one change differ by small positive steps, which
   compress well) and the new states (uint8);
 * the field frames: time, stride and arrows ``[x, y, ux, uy]`` as the route answers them
-  (rounded to 1e-4, so stored as integers of 1e-4: x, y int32 delta-coded, ux, uy int16).
+  (rounded to 1e-4, so stored as integers of 1e-4): ux, uy as int16; x, y as the arrow's cell
+  (delta-coded) and the residual from where ``fieldviz.quiver`` puts an arrow of that direction
+  on that cell (mostly 0 or +-1).  Exact for any arrows; compact for the quiver's.
 
 Not stored: the lidar and the true world (they are rebuilt from the scenario revision the run ran
 on, see :func:`decode_track`), and the fields themselves (never kept).
@@ -47,8 +49,25 @@ def _arrow_ints(frames: list[FieldFrame]) -> tuple[np.ndarray, np.ndarray, np.nd
     return counts, k[:, :2], k[:, 2:]
 
 
+def _predict(cells: np.ndarray, u: np.ndarray, length: np.ndarray, h: float) -> np.ndarray:
+    """x, y in 1e-4 m of arrows centred on ``cells`` (A, 2) (column, row) with directions ``u``
+    (A, 2) in 1e-4 and lengths ``length`` (A,) [m], as ``fieldviz.quiver`` lays them out: the
+    stored arrows differ from it by a residual of about one unit (u is rounded)."""
+    tails = (cells + 0.5) * h - 0.5 * length[:, None] * (u / ARROW_SCALE)
+    return np.rint(tails * ARROW_SCALE).astype(np.int64)
+
+
+def _lengths(counts: np.ndarray, strides: np.ndarray, h: float) -> np.ndarray:
+    return np.repeat(0.8 * strides.astype(np.float64) * h, counts)
+
+
 def _pack(track: SensedTrack, frames: list[FieldFrame], diffs: list) -> bytes:
     counts, xy, u = _arrow_ints(frames)
+    h = track.resolution
+    strides = np.array([f.stride for f in frames], dtype=np.int64)
+    length = _lengths(counts, strides, h)
+    cells = np.floor((xy / ARROW_SCALE + 0.5 * length[:, None] * (u / ARROW_SCALE)) / h).astype(np.int64)
+    residual = xy - _predict(cells, u, length, h)
     n = np.array([len(d.indices) for d in diffs], dtype=np.int64)
     idx = (np.concatenate([np.asarray(d.indices, np.int64) for d in diffs]) if diffs else np.zeros(0, np.int64))
     vals = (np.concatenate([np.asarray(d.values, np.uint8) for d in diffs]) if diffs else np.zeros(0, np.uint8))
@@ -62,9 +81,10 @@ def _pack(track: SensedTrack, frames: list[FieldFrame], diffs: list) -> bytes:
         "diff_dindex": np.diff(idx, prepend=0).astype(np.int32),
         "diff_values": vals,
         "frame_t": np.array([f.t for f in frames], dtype=np.float64),
-        "frame_stride": np.array([f.stride for f in frames], dtype=np.int32),
+        "frame_stride": strides.astype(np.int32),
         "frame_n": counts.astype(np.int32),
-        "frame_dxy": np.diff(xy, axis=0, prepend=np.zeros((1, 2), np.int64)).astype(np.int32),
+        "frame_dcell": np.diff(cells, axis=0, prepend=np.zeros((1, 2), np.int64)).astype(np.int32),
+        "frame_residual": residual.astype(np.int32),
         "frame_u": u.astype(np.int16),
     }
     buf = io.BytesIO()
@@ -87,17 +107,21 @@ def encode_track(track: SensedTrack, cap: int = MAX_HISTORY_BYTES) -> tuple[byte
         frames = (frames[:-1][::2] if len(frames) > 2 else []) + frames[-1:]
 
 
-def _frames(z, resolution: float) -> list[FieldFrame]:
+def _frames(z, h: float) -> list[FieldFrame]:
     counts = np.asarray(z["frame_n"], dtype=np.int64)
-    xy = np.cumsum(np.asarray(z["frame_dxy"], dtype=np.int64), axis=0) / ARROW_SCALE
-    u = np.asarray(z["frame_u"], dtype=np.int64) / ARROW_SCALE
+    strides = np.asarray(z["frame_stride"], dtype=np.int64)
+    u = np.asarray(z["frame_u"], dtype=np.int64)
+    cells = np.cumsum(np.asarray(z["frame_dcell"], dtype=np.int64), axis=0)
+    length = _lengths(counts, strides, h)
+    xy = (_predict(cells, u, length, h) + np.asarray(z["frame_residual"], dtype=np.int64)) / ARROW_SCALE
+    unit_all = np.column_stack([xy, u / ARROW_SCALE])
     ends = np.cumsum(counts)
     out = []
-    for t, stride, a, b in zip(z["frame_t"], z["frame_stride"], ends - counts, ends, strict=True):
-        unit = np.column_stack([xy[a:b], u[a:b]]) if b > a else np.zeros((0, 4))
+    for t, stride, a, b in zip(z["frame_t"], strides, ends - counts, ends, strict=True):
+        unit = unit_all[a:b]
         # tails and heads for drawing: the arrows' own length, 0.8 stride h (fieldviz.quiver)
         tails = unit[:, :2].astype(np.float32)
-        heads = (unit[:, :2] + 0.8 * int(stride) * resolution * unit[:, 2:]).astype(np.float32)
+        heads = (unit[:, :2] + 0.8 * int(stride) * h * unit[:, 2:]).astype(np.float32)
         out.append(FieldFrame(float(t), tails, heads, int(stride), unit=unit))
     return out
 

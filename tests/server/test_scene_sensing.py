@@ -140,7 +140,7 @@ def test_the_distance_plot_marks_each_replan_on_the_runs_line(lab, sensed_run):
     mark = h.series[2]
     # points only, left out of the y auto-range (uPlot's range does not survive NaN)
     assert mark["width"] == 0 and mark["auto"] is False and mark["points"]["show"] is True
-    assert mark["stroke"] == h.series[1]["stroke"]
+    assert mark["stroke"] == mark["points"]["stroke"] == h.series[1]["stroke"]
     x, line, marks = _marks(h)
     assert np.all(np.diff(x) > 0) and x[-1] == pytest.approx(res.t[-1])
     shown = ~np.isnan(marks)

@@ -126,8 +126,10 @@ class PlotPanel:
                     for r in runs:
                         if r.id in self.marked:
                             hexc = cm.to_hex(r.color)
+                            # hollow rings: dense re-plans stay apart from the line they sit on
                             series.append(vu.Series(label=f"{r.controller} re-plans", stroke=hexc, width=0,
-                                                    auto=False, points={"show": True, "size": 7, "fill": hexc}))
+                                                    auto=False, points={"show": True, "size": 7, "width": 1.5,
+                                                                        "stroke": hexc, "fill": "#ffffff"}))
                 data = (x0,) + tuple(np.zeros(2) for _ in series[1:])
                 h = self.handles.get(key)
                 if h is None:

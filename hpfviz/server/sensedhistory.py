@@ -113,16 +113,16 @@ def _frames(z, h: float) -> list[FieldFrame]:
     u = np.asarray(z["frame_u"], dtype=np.int64)
     cells = np.cumsum(np.asarray(z["frame_dcell"], dtype=np.int64), axis=0)
     length = _lengths(counts, strides, h)
-    xy = (_predict(cells, u, length, h) + np.asarray(z["frame_residual"], dtype=np.int64)) / ARROW_SCALE
-    unit_all = np.column_stack([xy, u / ARROW_SCALE])
+    xy = _predict(cells, u, length, h) + np.asarray(z["frame_residual"], dtype=np.int64)
+    ints = np.column_stack([xy, u]).astype(np.int32)
     ends = np.cumsum(counts)
     out = []
     for t, stride, a, b in zip(z["frame_t"], strides, ends - counts, ends, strict=True):
-        unit = unit_all[a:b]
+        unit = ints[a:b] / ARROW_SCALE
         # tails and heads for drawing: the arrows' own length, 0.8 stride h (fieldviz.quiver)
         tails = unit[:, :2].astype(np.float32)
         heads = (unit[:, :2] + 0.8 * int(stride) * h * unit[:, 2:]).astype(np.float32)
-        out.append(FieldFrame(float(t), tails, heads, int(stride), unit=unit))
+        out.append(FieldFrame(float(t), tails, heads, int(stride), unit_e4=ints[a:b].copy()))
     return out
 
 

@@ -41,19 +41,20 @@ STATE_NAMES = {UNKNOWN: "unknown", FREE: "free", OCCUPIED: "occupied"}
 @dataclass(frozen=True)
 class FieldFrame:
     """The guidance the robot followed from ``t`` [s] on: arrows from ``tails`` to ``heads``
-    (N, 2) [m], float32, every ``stride``-th cell.  ``unit``: the arrows as
-    :meth:`unit_arrows` gives them, when they were read back as such (a stored run's)."""
+    (N, 2) [m], float32, every ``stride``-th cell.  ``unit_e4``: (N, 4) int32, the arrows
+    :meth:`unit_arrows` gives, in units of 1e-4, when they were read back as such (a stored
+    run's, rounded as the belief route answers them)."""
 
     t: float
     tails: np.ndarray
     heads: np.ndarray
     stride: int
-    unit: np.ndarray | None = None
+    unit_e4: np.ndarray | None = None
 
     def unit_arrows(self) -> np.ndarray:
         """``(N, 4)``: x, y [m] and the unit direction of each arrow."""
-        if self.unit is not None:
-            return self.unit
+        if self.unit_e4 is not None:
+            return self.unit_e4 / 1e4
         d = (self.heads - self.tails).astype(float)
         n = np.hypot(d[:, 0], d[:, 1])
         n[n == 0] = 1.0

@@ -22,7 +22,7 @@ from ..errors import UserError
 from ._jit import jit
 from ._types import BoolArray, FloatArray, PointLike, Progress
 from .analytic import RoadField, field_for
-from .flatness import relative_faces
+from .flatness import RemedyCache, relative_faces
 from .gmg import GMG, HierarchyCache, Level, pcg
 from .grid import Grid
 from .guidance import ROUNDOFF, FieldStats, TraceBatch, trace_batch, unitize
@@ -248,6 +248,7 @@ def _solve(
     start_outflow: bool = True,
     goal_point: bool = False,
     hierarchy: HierarchyCache | None = None,
+    remedy_cache: RemedyCache | None = None,
 ) -> Field:
     """Solve the HPF of a layout.
 
@@ -266,7 +267,9 @@ def _solve(
     start moves toward the goal from its first step.  ``goal_point`` is accepted for
     compatibility: the face-flux guidance always comes to rest at the goal point.
     ``hierarchy`` (gmg, no regions) keeps the multigrid from one solve to the next
-    (:class:`~hpfviz.field.gmg.HierarchyCache`: the re-planner's masks change a few cells at a time).
+    (:class:`~hpfviz.field.gmg.HierarchyCache`: the re-planner's masks change a few cells at a time);
+    ``remedy_cache`` keeps the flatness remedy's LU factors of small nested sub-problems from one
+    solve to the next (:class:`~hpfviz.field.flatness.RemedyCache`).
     """
     t0 = time.perf_counter()
     h = grid.resolution
@@ -293,7 +296,7 @@ def _solve(
     mn, med, flat = raw_stats(V, g_raw, prob.domain, g_cells, blocked, h, floor=10.0 * info.residual)
     levels = 0
     if flatness == "relative":  # a no-op when every cell is resolved
-        Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="direct")
+        Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="auto", cache=remedy_cache)
     # the V = 1 source cells get a launch vector (a Dirichlet start is not held: no source)
     faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
     descent = centre_values(faces)

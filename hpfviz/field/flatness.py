@@ -30,9 +30,22 @@ paper's Neumann setting (eq. 1) walls are insulating and the dead-end potential 
 unknown interior constant with sign-changing exponentially small modes, which a logarithm
 cannot resolve; the relative re-solve treats both boundary settings, and NAHPF conductances,
 with one exact mechanism and keeps the Neumann streamlines (no switch to another field).
+
+Cost (docs/solvers.md, "Re-planning on a changing mask").  A source near the goal leaves most of
+the domain flat below THETA, so the first nested region can hold most of the grid; the other
+regions are small slits and pockets, many of them the same from one re-solve to the next.  With
+``method="auto"`` a sub-problem of at least ``GMG_MIN`` unknowns is solved by geometric
+multigrid to a relative residual of ``SUB_TOL`` (falling back to the direct LU if it stops short),
+a smaller one by the sparse LU; a :class:`RemedyCache` keeps the LU factors of small sub-problems
+by geometry, so a repeated sub-problem costs one triangular solve (the same factor: bit for bit
+the same solution).  ``method="direct"`` solves every sub-problem by its own LU.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -42,6 +55,7 @@ from .grid import Grid
 from .linear import solve_problem
 from .problem import Problem
 from .sampling import face_differences, face_flux
+from .solvers import spd_lu
 
 THETA = 1e-6
 """Relative face difference below which a cell is re-solved at the next level."""
@@ -49,6 +63,68 @@ THETA = 1e-6
 MAX_LEVELS = 80
 ESCAPE_FRACTION = 1e-3
 """Escape flow of an exactly flat region, relative to the flux just outside it (``_escape_flow``)."""
+SUB_TOL = 1e-13
+"""Relative residual of an iterative nested solve (the direct LU's is ~1e-15)."""
+GMG_MIN = 6000
+"""Unknowns from which ``method="auto"`` solves a sub-problem by multigrid (below: sparse LU)."""
+CACHE_MAX = 6000
+"""Largest sub-problem (unknowns) whose LU factor a :class:`RemedyCache` keeps."""
+
+
+class RemedyCache:
+    """LU factors of nested sub-problems kept from one field to the next (a
+    :class:`~hpfviz.field.replan.Replanner`'s re-solves), keyed by the sub-problem's geometry
+    (domain, fixed cells, conductances, wall conductance): the matrix depends on nothing else, so
+    a hit solves with the very factor a fresh LU would compute.  At most ``max_entries`` factors,
+    the oldest dropped first."""
+
+    def __init__(self, max_entries: int = 4096) -> None:
+        self.max_entries = max_entries
+        self.factors: dict[tuple[Any, ...], Any] = {}
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def key(sub: Problem) -> tuple[Any, ...]:
+        return (sub.domain.shape, float(sub.wall_c), np.packbits(sub.domain).tobytes(),
+                np.packbits(sub.fixed).tobytes(), np.ascontiguousarray(sub.cx).tobytes(),
+                np.ascontiguousarray(sub.cy).tobytes())
+
+    def factor(self, sub: Problem) -> Any:
+        """The SuperLU factor of ``sub``'s matrix (:func:`hpfviz.field.solvers.spd_lu`)."""
+        k = self.key(sub)
+        lu = self.factors.get(k)
+        if lu is not None:
+            self.hits += 1
+            return lu
+        self.misses += 1
+        A, _, _ = sub.system()
+        lu = spd_lu(A)
+        if len(self.factors) >= self.max_entries:
+            del self.factors[next(iter(self.factors))]
+        self.factors[k] = lu
+        return lu
+
+
+def _solve_sub(sub: Problem, n_unknown: int, scale: float, method: str, cache: RemedyCache | None) -> FloatArray:
+    """``sub``'s solution ``(ny, nx)`` (NaN off its domain) by ``method`` (see the module doc);
+    ``scale`` the magnitude of its data."""
+    if method == "auto" and n_unknown >= GMG_MIN:
+        # the multigrid's smoother runs in float32, whose range (1e-38) the deep levels' data
+        # leave: solve for the data times a power of two near 1 / scale (exact in both directions)
+        p2 = 2.0 ** -math.frexp(scale)[1]
+        unit = replace(sub, values=sub.values * p2, wall_value=sub.wall_value * p2)
+        delta, info = solve_problem(unit, method="gmg", tol=SUB_TOL)
+        if info.residual <= SUB_TOL:
+            return delta / p2
+        method = "direct"
+    if method == "auto" and n_unknown > 0 and (cache is None or n_unknown <= CACHE_MAX):
+        lu = cache.factor(sub) if cache is not None else spd_lu(sub.system()[0])
+        u, _, _, _, rhs = sub.stencil()
+        return sub.assemble(lu.solve(rhs[u]))
+    method = "direct" if method == "auto" else method
+    delta, _ = solve_problem(sub, method=method if n_unknown < 200_000 else "amg", tol=SUB_TOL)
+    return delta
 
 
 def resolved_cells(
@@ -71,7 +147,8 @@ def _ring(D: BoolArray, domain: BoolArray) -> BoolArray:
 
 
 def relative_faces(
-    prob: Problem, V: FloatArray, Fx: FloatArray, Fy: FloatArray, *, method: str = "direct"
+    prob: Problem, V: FloatArray, Fx: FloatArray, Fy: FloatArray, *, method: str = "direct",
+    cache: RemedyCache | None = None,
 ) -> tuple[FloatArray, FloatArray, int]:
     """Remedied face fluxes ``(Fx (ny, nx+1), Fy (ny+1, nx))`` [1/m] and the deepest nesting
     level used.
@@ -80,12 +157,26 @@ def relative_faces(
     (:func:`hpfviz.field.sampling.face_flux`).  Faces of resolved cells keep their value; every
     face touching an unresolved cell takes the value of the nested solve that resolves it.
     Each 4-connected unresolved component gets its own reference and scale (a stack of
-    sub-problems, each solved exactly and independently)."""
+    sub-problems, each solved exactly and independently).  ``method`` 'direct' (every
+    sub-problem by its own sparse LU) or 'auto' (multigrid for large ones, a ``cache`` of LU
+    factors for small ones: the module doc)."""
+    Fx, Fy, deepest, _, _ = remedy(prob, V, Fx, Fy, method=method, cache=cache)
+    return Fx, Fy, deepest
+
+
+def remedy(
+    prob: Problem, V: FloatArray, Fx: FloatArray, Fy: FloatArray, *, method: str = "direct",
+    cache: RemedyCache | None = None,
+) -> tuple[FloatArray, FloatArray, int, FloatArray, FloatArray]:
+    """:func:`relative_faces` plus the scale of the level each face was taken from:
+    ``(Fx, Fy, deepest, Sx (ny, nx+1), Sy (ny+1, nx))`` (1 for the faces of the global solve;
+    a level's scale is the largest magnitude, Dirichlet, or the range, Neumann, of its data)."""
     from scipy import ndimage
 
     assert prob.grid is not None, "the flatness remedy works on a problem of a grid"
     h = prob.grid.resolution
     Fx, Fy = Fx.copy(), Fy.copy()
+    Sx, Sy = np.ones(Fx.shape), np.ones(Fy.shape)
     W0 = np.where(prob.domain, V, 0.0)
     # stack items: (y0, x0, W, region, wall_value, fixed, scale, level); arrays cropped to a box
     stack = [(0, 0, W0, prob.domain, prob.wall_value, prob.fixed & prob.domain, 1.0, 0)]
@@ -118,6 +209,8 @@ def relative_faces(
             new_scale = float(np.max(np.abs(data))) if prob.wall_c else float(np.max(data) - np.min(data))
             if not new_scale > 0:  # exactly constant data: V is exactly constant in D, no flux
                 _escape_flow(Fx, Fy, D, ring, oy + y0, ox + x0)
+                Sx[oy + y0 : oy + y1, ox + x0 : ox + x1 + 1][_touching(D, 0)] = scale
+                Sy[oy + y0 : oy + y1 + 1, ox + x0 : ox + x1][_touching(D, 1)] = scale
                 continue
             sub_dom = D | ring
             fixed = ring | (D & fixed_all[box])
@@ -131,22 +224,32 @@ def relative_faces(
             # Faces from ring cells to domain cells outside D | ring count as walls here; they
             # touch no cell of D, whose faces alone are taken from this level.  A box edge that
             # is not the grid edge only ever touches ring or non-domain cells.
-            n_d = int(D.sum())
-            delta, _ = solve_problem(sub, method=method if n_d < 200_000 else "amg", tol=1e-13)
+            delta = _solve_sub(sub, int(np.count_nonzero(D)), new_scale, method, cache)  # D holds no fixed cell
             delta = np.where(sub_dom, delta, 0.0)
             fxd, fyd = face_flux(delta, sub_dom, scx, scy, h, sub.wall_c, sub.wall_value)
-            mx = np.zeros(fxd.shape, dtype=bool)
-            mx[:, 1:] |= D
-            mx[:, :-1] |= D
-            my = np.zeros(fyd.shape, dtype=bool)
-            my[1:, :] |= D
-            my[:-1, :] |= D
+            mx, my = _touching(D, 0), _touching(D, 1)
             gy0, gx0 = oy + y0, ox + x0
             Fx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = fxd[mx]
             Fy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = fyd[my]
+            Sx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = new_scale
+            Sy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = new_scale
             deepest = max(deepest, level + 1)
             stack.append((gy0, gx0, delta, sub_dom, sub.wall_value, fixed, new_scale, level + 1))
-    return Fx, Fy, deepest
+    return Fx, Fy, deepest, Sx, Sy
+
+
+def _touching(D: BoolArray, axis: int) -> BoolArray:
+    """Faces touching a cell of ``D``: x faces ``(ny, nx+1)`` (axis 0) or y faces ``(ny+1, nx)``."""
+    ny, nx = D.shape
+    if axis == 0:
+        m = np.zeros((ny, nx + 1), dtype=bool)
+        m[:, 1:] |= D
+        m[:, :-1] |= D
+    else:
+        m = np.zeros((ny + 1, nx), dtype=bool)
+        m[1:, :] |= D
+        m[:-1, :] |= D
+    return m
 
 
 @jit
@@ -185,23 +288,35 @@ def _escape_flow(Fx: FloatArray, Fy: FloatArray, D: BoolArray, ring: BoolArray, 
     by, bx = D.shape
     fx = Fx[gy0 : gy0 + by, gx0 : gx0 + bx + 1]
     fy = Fy[gy0 : gy0 + by + 1, gx0 : gx0 + bx]
-    mags = np.concatenate([np.abs(fx[:, 1:][ring]), np.abs(fx[:, :-1][ring]), np.abs(fy[1:, :][ring]),
-                           np.abs(fy[:-1, :][ring])])
-    m = ESCAPE_FRACTION * float(mags.max()) if mags.size else 0.0
+    _escape_kernel(fx, fy, np.ascontiguousarray(D), np.ascontiguousarray(ring), ESCAPE_FRACTION)
+
+
+@jit
+def _escape_kernel(fx: FloatArray, fy: FloatArray, D: BoolArray, ring: BoolArray, fraction: float) -> None:
+    """:func:`_escape_flow` on the box's face views ``fx (by, bx+1)``, ``fy (by+1, bx)`` (in place)."""
+    by, bx = D.shape
+    big = 0.0
+    for j in range(by):
+        for i in range(bx):
+            if ring[j, i]:
+                big = max(big, abs(fx[j, i + 1]), abs(fx[j, i]), abs(fy[j + 1, i]), abs(fy[j, i]))
+    m = fraction * big
     if m == 0.0:
         return
-    region = D | ring
-    dist = np.full(D.shape, np.inf)
-    _ring_distance(np.ascontiguousarray(D), np.ascontiguousarray(ring), dist)
-    both = region[:, 1:] & region[:, :-1] & (D[:, 1:] | D[:, :-1])
-    with np.errstate(invalid="ignore"):  # inf - inf off the region; masked by ``both``
-        step_x = np.sign(dist[:, :-1] - dist[:, 1:])  # +1: the east cell is nearer the ring, flow east
-        step_y = np.sign(dist[:-1, :] - dist[1:, :])
-    inner = np.where(both, m * np.nan_to_num(step_x), 0.0)
-    fx[:, 1:-1] = np.where(both, inner, fx[:, 1:-1])
-    both = region[1:, :] & region[:-1, :] & (D[1:, :] | D[:-1, :])
-    inner = np.where(both, m * np.nan_to_num(step_y), 0.0)
-    fy[1:-1, :] = np.where(both, inner, fy[1:-1, :])
+    dist = np.full((by, bx), np.inf)
+    _ring_distance(D, ring, dist)
+    # a face between two cells of D | ring, one of them in D, flows toward the cell nearer the
+    # ring (+m along the axis); equal distances, or two cells the search did not reach, give 0
+    for j in range(by):
+        for i in range(1, bx):
+            if (D[j, i] or D[j, i - 1]) and (D[j, i] or ring[j, i]) and (D[j, i - 1] or ring[j, i - 1]):
+                d = dist[j, i - 1] - dist[j, i]
+                fx[j, i] = m if d > 0 else (-m if d < 0 else 0.0)
+    for j in range(1, by):
+        for i in range(bx):
+            if (D[j, i] or D[j - 1, i]) and (D[j, i] or ring[j, i]) and (D[j - 1, i] or ring[j - 1, i]):
+                d = dist[j - 1, i] - dist[j, i]
+                fy[j, i] = m if d > 0 else (-m if d < 0 else 0.0)
 
 
 def _faces(mask: BoolArray, axis: int) -> FloatArray:

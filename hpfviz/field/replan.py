@@ -30,6 +30,7 @@ import numpy.typing as npt
 
 from ..errors import UserError
 from .engine import Field, solve
+from .flatness import RemedyCache
 from .gmg import HierarchyCache
 from .grid import Grid, disk_cells
 from .problem import reachable, stencil_cells
@@ -89,6 +90,7 @@ class Replanner:
         self.goal = (float(field.goal[0]), float(field.goal[1]))
         self._mask: BoolGrid = np.asarray(field.blocked if mask is None else mask, dtype=bool).copy()
         self.hierarchy = HierarchyCache()
+        self.remedy = RemedyCache()
 
     def changed(self, blocked: BoolGrid) -> bool:
         """Whether ``blocked`` differs from the mask of the last solve (terminal cells included)."""
@@ -105,7 +107,7 @@ class Replanner:
         if not goal_reachable(mask, grid, start, self.goal, self.radius):
             return Replan(None, 1e3 * (time.perf_counter() - t0))
         options = {"bc": self.field.bc, "terminal_radius": self.radius, "regions": self.field.regions,
-                   "hierarchy": self.hierarchy, **self.options}
+                   "hierarchy": self.hierarchy, "remedy_cache": self.remedy, **self.options}
         try:
             new = solve(mask, grid, start, self.goal, warm=self.field, **options)
         except UserError:  # the robot's cells overlap the goal's: keep the first start as the source

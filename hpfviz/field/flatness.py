@@ -35,7 +35,8 @@ Cost (docs/solvers.md, "Re-planning on a changing mask").  A source near the goa
 the domain flat below THETA, so the first nested region can hold most of the grid; the other
 regions are small slits and pockets, many of them the same from one re-solve to the next.  With
 ``method="auto"`` a sub-problem of at least ``GMG_MIN`` unknowns is solved by geometric
-multigrid to a relative residual of ``SUB_TOL`` (falling back to the direct LU if it stops short),
+multigrid from the enclosing level's values, aiming at a relative residual of ``GMG_TOL`` (the
+direct LU takes over if it stops short of ``SUB_TOL``),
 a smaller one by the sparse LU; a :class:`RemedyCache` keeps the LU factors of small sub-problems
 by geometry, so a repeated sub-problem costs one triangular solve (the same factor: bit for bit
 the same solution).  ``method="direct"`` solves every sub-problem by its own LU.
@@ -51,6 +52,7 @@ import numpy as np
 
 from ._jit import jit
 from ._types import BoolArray, FloatArray
+from .gmg import HierarchyCache, solve_gmg_problem
 from .grid import Grid
 from .linear import solve_problem
 from .problem import Problem
@@ -64,7 +66,13 @@ MAX_LEVELS = 80
 ESCAPE_FRACTION = 1e-3
 """Escape flow of an exactly flat region, relative to the flux just outside it (``_escape_flow``)."""
 SUB_TOL = 1e-13
-"""Relative residual of an iterative nested solve (the direct LU's is ~1e-15)."""
+"""Relative residual a nested solve must reach (the direct LU's is ~1e-15)."""
+GMG_TOL = 1e-14
+"""Relative residual the multigrid aims at: the deeper levels inherit a level's error amplified
+by up to 1 / THETA, and a closer solve costs about one CG iteration from the warm start."""
+GMG_MAXITER = 40
+"""CG iterations after which a nested multigrid solve gives way to the direct LU (round-off can
+hold the residual above ``GMG_TOL``; ``SUB_TOL`` is reached in about 15 from a zero guess)."""
 GMG_MIN = 6000
 """Unknowns from which ``method="auto"`` solves a sub-problem by multigrid (below: sparse LU)."""
 CACHE_MAX = 6000
@@ -83,6 +91,19 @@ class RemedyCache:
         self.factors: dict[tuple[Any, ...], Any] = {}
         self.hits = 0
         self.misses = 0
+        self.hierarchies: dict[tuple[int, int], HierarchyCache] = {}
+
+    def hierarchy(self, shape: tuple[int, int]) -> HierarchyCache:
+        """The multigrid kept for the large sub-problems of a box ``shape``: the first nested
+        region of consecutive re-solves keeps its box while the robot moves, and its coarse solve
+        is reused on the :class:`~hpfviz.field.gmg.HierarchyCache`'s terms (CG still converges
+        to the tolerance)."""
+        hc = self.hierarchies.get(shape)
+        if hc is None:
+            if len(self.hierarchies) >= 16:
+                del self.hierarchies[next(iter(self.hierarchies))]
+            hc = self.hierarchies[shape] = HierarchyCache()
+        return hc
 
     @staticmethod
     def key(sub: Problem) -> tuple[Any, ...]:
@@ -106,16 +127,21 @@ class RemedyCache:
         return lu
 
 
-def _solve_sub(sub: Problem, n_unknown: int, scale: float, method: str, cache: RemedyCache | None) -> FloatArray:
+def _solve_sub(sub: Problem, n_unknown: int, scale: float, guess: FloatArray, method: str,
+               cache: RemedyCache | None) -> FloatArray:
     """``sub``'s solution ``(ny, nx)`` (NaN off its domain) by ``method`` (see the module doc);
-    ``scale`` the magnitude of its data."""
+    ``scale`` the magnitude of its data, ``guess (ny, nx)`` the enclosing level's values less the
+    reference (the multigrid's initial guess: their error is that level's, a small fraction of
+    ``scale``)."""
     if method == "auto" and n_unknown >= GMG_MIN:
         # the multigrid's smoother runs in float32, whose range (1e-38) the deep levels' data
         # leave: solve for the data times a power of two near 1 / scale (exact in both directions)
         p2 = 2.0 ** -math.frexp(scale)[1]
         unit = replace(sub, values=sub.values * p2, wall_value=sub.wall_value * p2)
-        delta, info = solve_problem(unit, method="gmg", tol=SUB_TOL)
-        if info.residual <= SUB_TOL:
+        hc = None if cache is None else cache.hierarchy(sub.domain.shape)
+        x0 = np.where(unit.unknown, guess * p2, 0.0)
+        delta, extra = solve_gmg_problem(unit, x0, tol=GMG_TOL, cache=hc, maxiter=GMG_MAXITER)
+        if extra["residual"] <= SUB_TOL:
             return delta / p2
         method = "direct"
     if method == "auto" and n_unknown > 0 and (cache is None or n_unknown <= CACHE_MAX):
@@ -224,7 +250,8 @@ def remedy(
             # Faces from ring cells to domain cells outside D | ring count as walls here; they
             # touch no cell of D, whose faces alone are taken from this level.  A box edge that
             # is not the grid edge only ever touches ring or non-domain cells.
-            delta = _solve_sub(sub, int(np.count_nonzero(D)), new_scale, method, cache)  # D holds no fixed cell
+            n_d = int(np.count_nonzero(D))  # D holds no fixed cell: its cells are the unknowns
+            delta = _solve_sub(sub, n_d, new_scale, Wb - ref, method, cache)
             delta = np.where(sub_dom, delta, 0.0)
             fxd, fyd = face_flux(delta, sub_dom, scx, scy, h, sub.wall_c, sub.wall_value)
             mx, my = _touching(D, 0), _touching(D, 1)

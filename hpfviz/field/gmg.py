@@ -490,17 +490,17 @@ class HierarchyCache:
 
 def solve_gmg_problem(
     prob: Problem, x0_grid: FloatArray | None = None, tol: float = 1e-10, progress: Progress | None = None,
-    cache: HierarchyCache | None = None,
+    cache: HierarchyCache | None = None, maxiter: int = 500,
 ) -> tuple[FloatArray, SolveExtra]:
     """Solve a :class:`~hpfviz.field.problem.Problem` by GMG-PCG on its stencil; ``cache`` keeps
-    the hierarchy for the next solve (:class:`HierarchyCache`).
+    the hierarchy for the next solve (:class:`HierarchyCache`); at most ``maxiter`` CG iterations.
     Returns ``(V (ny, nx) with NaN off the domain, dict(iterations, setup_s, residual))``."""
     t0 = time.perf_counter()
     u, cx, cy, dg, rhs = prob.stencil()
     gm = GMG(Level(u, cx, cy, dg), reuse=None if cache is None else cache.take())
     setup = time.perf_counter() - t0
     x0 = None if x0_grid is None else np.nan_to_num(np.where(u, x0_grid, 0.0))
-    x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, progress=progress)
+    x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, maxiter=maxiter, progress=progress)
     if cache is not None:
         cache.record(gm, it)
     V = np.full(u.shape, np.nan)

@@ -56,7 +56,7 @@ from .gmg import HierarchyCache, solve_gmg_problem
 from .grid import Grid
 from .linear import solve_problem
 from .problem import Problem
-from .sampling import face_differences, face_flux
+from .sampling import face_flux
 from .solvers import spd_lu
 
 THETA = 1e-6
@@ -156,10 +156,46 @@ def _solve_sub(sub: Problem, n_unknown: int, scale: float, guess: FloatArray, me
 def resolved_cells(
     W: FloatArray, region: BoolArray, cx: FloatArray, cy: FloatArray, wall_c: float, wall_value: float, scale: float
 ) -> BoolArray:
-    """Cells of ``region`` with a face difference ``>= THETA * scale`` (bool (ny, nx))."""
-    dx, dy = face_differences(W, region, cx, cy, wall_c, wall_value)
-    s: FloatArray = np.maximum.reduce([np.abs(dx[:, 1:]), np.abs(dx[:, :-1]), np.abs(dy[1:, :]), np.abs(dy[:-1, :])])
-    return region & (s >= THETA * scale)
+    """Cells of ``region`` with a face difference ``>= THETA * scale`` (bool (ny, nx)): the
+    differences of :func:`hpfviz.field.sampling.face_differences`, in one compiled pass."""
+    ok = np.zeros(region.shape, dtype=bool)
+    _resolved_kernel(np.ascontiguousarray(W, dtype=float), np.ascontiguousarray(region), cx, cy, float(wall_c),
+                     float(wall_value), THETA * scale, ok)
+    return ok
+
+
+@jit
+def _resolved_kernel(W: FloatArray, region: BoolArray, cx: FloatArray, cy: FloatArray, wall_c: float,
+                     wall_value: float, threshold: float, ok: BoolArray) -> None:
+    """``ok[j, i]``: cell (j, i) of ``region`` has a face whose conductance-weighted difference
+    (the wall's ghost value ``wall_value`` at conductance ``wall_c`` across a face to a cell off
+    ``region`` or off the grid; Neumann walls 0) reaches ``threshold`` in magnitude."""
+    ny, nx = region.shape
+    for j in range(ny):
+        for i in range(nx):
+            if not region[j, i]:
+                continue
+            v = W[j, i]
+            s = 0.0
+            for f in range(4):
+                if f == 0:
+                    jn, i_n, inside, c = j, i - 1, i > 0, cx[j, i]
+                elif f == 1:
+                    jn, i_n, inside, c = j, i + 1, i < nx - 1, cx[j, i + 1]
+                elif f == 2:
+                    jn, i_n, inside, c = j - 1, i, j > 0, cy[j, i]
+                else:
+                    jn, i_n, inside, c = j + 1, i, j < ny - 1, cy[j + 1, i]
+                if inside and region[jn, i_n]:
+                    d = abs(c * (v - W[jn, i_n]))
+                elif wall_c != 0.0:
+                    d = abs(wall_c * (wall_value - v))
+                elif inside:
+                    d = abs(c * v)  # a neighbour off the region counts as 0 (its face is no wall)
+                else:
+                    d = 0.0
+                s = max(s, d)
+            ok[j, i] = s >= threshold
 
 
 def _ring(D: BoolArray, domain: BoolArray) -> BoolArray:
@@ -186,23 +222,24 @@ def relative_faces(
     sub-problems, each solved exactly and independently).  ``method`` 'direct' (every
     sub-problem by its own sparse LU) or 'auto' (multigrid for large ones, a ``cache`` of LU
     factors for small ones: the module doc)."""
-    Fx, Fy, deepest, _, _ = remedy(prob, V, Fx, Fy, method=method, cache=cache)
+    Fx, Fy, deepest, _, _ = remedy(prob, V, Fx, Fy, method=method, cache=cache, scales=False)
     return Fx, Fy, deepest
 
 
 def remedy(
     prob: Problem, V: FloatArray, Fx: FloatArray, Fy: FloatArray, *, method: str = "direct",
-    cache: RemedyCache | None = None,
-) -> tuple[FloatArray, FloatArray, int, FloatArray, FloatArray]:
-    """:func:`relative_faces` plus the scale of the level each face was taken from:
-    ``(Fx, Fy, deepest, Sx (ny, nx+1), Sy (ny+1, nx))`` (1 for the faces of the global solve;
-    a level's scale is the largest magnitude, Dirichlet, or the range, Neumann, of its data)."""
+    cache: RemedyCache | None = None, scales: bool = True,
+) -> tuple[FloatArray, FloatArray, int, FloatArray | None, FloatArray | None]:
+    """:func:`relative_faces` plus, with ``scales``, the scale of the level each face was taken
+    from: ``(Fx, Fy, deepest, Sx (ny, nx+1), Sy (ny+1, nx))`` (1 for the faces of the global
+    solve; a level's scale is the largest magnitude, Dirichlet, or the range, Neumann, of its
+    data; None without ``scales``)."""
     from scipy import ndimage
 
     assert prob.grid is not None, "the flatness remedy works on a problem of a grid"
     h = prob.grid.resolution
     Fx, Fy = Fx.copy(), Fy.copy()
-    Sx, Sy = np.ones(Fx.shape), np.ones(Fy.shape)
+    Sx, Sy = (np.ones(Fx.shape), np.ones(Fy.shape)) if scales else (None, None)
     W0 = np.where(prob.domain, V, 0.0)
     # stack items: (y0, x0, W, region, wall_value, fixed, scale, level); arrays cropped to a box
     stack = [(0, 0, W0, prob.domain, prob.wall_value, prob.fixed & prob.domain, 1.0, 0)]
@@ -235,8 +272,9 @@ def remedy(
             new_scale = float(np.max(np.abs(data))) if prob.wall_c else float(np.max(data) - np.min(data))
             if not new_scale > 0:  # exactly constant data: V is exactly constant in D, no flux
                 _escape_flow(Fx, Fy, D, ring, oy + y0, ox + x0)
-                Sx[oy + y0 : oy + y1, ox + x0 : ox + x1 + 1][_touching(D, 0)] = scale
-                Sy[oy + y0 : oy + y1 + 1, ox + x0 : ox + x1][_touching(D, 1)] = scale
+                if Sx is not None and Sy is not None:
+                    Sx[oy + y0 : oy + y1, ox + x0 : ox + x1 + 1][_touching(D, 0)] = scale
+                    Sy[oy + y0 : oy + y1 + 1, ox + x0 : ox + x1][_touching(D, 1)] = scale
                 continue
             sub_dom = D | ring
             fixed = ring | (D & fixed_all[box])
@@ -258,8 +296,9 @@ def remedy(
             gy0, gx0 = oy + y0, ox + x0
             Fx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = fxd[mx]
             Fy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = fyd[my]
-            Sx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = new_scale
-            Sy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = new_scale
+            if Sx is not None and Sy is not None:
+                Sx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = new_scale
+                Sy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = new_scale
             deepest = max(deepest, level + 1)
             stack.append((gy0, gx0, delta, sub_dom, sub.wall_value, fixed, new_scale, level + 1))
     return Fx, Fy, deepest, Sx, Sy

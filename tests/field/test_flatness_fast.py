@@ -180,3 +180,25 @@ def test_the_compiled_escape_flow_matches_its_array_form():
         FL._escape_flow(Fx, Fy, D, ring, 2, 1)
         np.testing.assert_array_equal(Fx, ref_x)
         np.testing.assert_array_equal(Fy, ref_y)
+
+
+def test_the_compiled_resolved_cells_match_the_face_differences():
+    from hpfviz.field.problem import interior_faces
+    from hpfviz.field.sampling import face_differences
+
+    rng = np.random.default_rng(2)
+    for trial in range(40):
+        ny, nx = rng.integers(2, 30, size=2)
+        region = rng.random((ny, nx)) < 0.8
+        fx, fy = interior_faces(rng.random((ny, nx)) < 0.9)  # conductances also to cells off the region
+        cx, cy = fx * rng.uniform(0.5, 2.0, fx.shape), fy * rng.uniform(0.5, 2.0, fy.shape)
+        scale = 10.0 ** rng.uniform(-40, 0)
+        W = scale * (0.3 + FL.THETA * rng.standard_normal((ny, nx)))  # differences near the threshold
+        W[~region] = np.nan if trial % 2 else 5.0  # never read off the region
+        wall_c, wall_value = (0.0, 1.0) if trial % 3 else (1.0, 0.3 * scale * (1 + FL.THETA))
+        dx, dy = face_differences(W, region, cx, cy, wall_c, wall_value)
+        s = np.maximum.reduce([np.abs(dx[:, 1:]), np.abs(dx[:, :-1]), np.abs(dy[1:, :]), np.abs(dy[:-1, :])])
+        expect = region & (s >= FL.THETA * scale)
+        got = FL.resolved_cells(W, region, cx, cy, wall_c, wall_value, scale)
+        assert 0 < expect.sum() < region.sum() or trial % 3 == 0
+        np.testing.assert_array_equal(got, expect)

@@ -13,11 +13,16 @@
    ``--duration`` s of simulated time (or until it arrives), sensed and known-map, both in the
    Python fixed-step engine (the sensed loop runs there); the known-map run in the compiled
    kernel is printed too.  Target: sensed <= 3x the known-map run.
+
+Both parts also run the re-planner with the flatness remedy's direct path (every nested
+sub-problem by its own sparse LU, ``relative_faces(method="direct")``: the remedy before its fast
+path), in the same process, as the baseline of the remedy's speed-up.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -48,6 +53,19 @@ def room(n: int):
     return parse_scenario(json.dumps(d))
 
 
+@contextlib.contextmanager
+def direct_remedy():
+    """Solves inside use the flatness remedy's direct path (one sparse LU per nested sub-problem)."""
+    import hpfviz.field.engine as E
+
+    inner = E.relative_faces
+    E.relative_faces = lambda prob, V, Fx, Fy, **kw: inner(prob, V, Fx, Fy, method="direct")
+    try:
+        yield
+    finally:
+        E.relative_faces = inner
+
+
 def resolve_bench(n: int) -> None:
     from hpfviz.field.engine import solve
     from hpfviz.field.replan import Replanner, plan_mask
@@ -75,13 +93,16 @@ def resolve_bench(n: int) -> None:
     first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal, terminal_radius=radius)
     reuse = Replanner(first, mask=first_mask)
     rebuild = Replanner(first, mask=first_mask, hierarchy=None)
+    direct = Replanner(first, mask=first_mask)
     out: dict[str, list[tuple[float, float]]] = {"warm + reused hierarchy": [], "warm, hierarchy rebuilt": [],
-                                                  "cold": []}
+                                                  "same, direct remedy": [], "cold": []}
     for k, (mask, p) in enumerate(seq):
-        for label, rp in (("warm + reused hierarchy", reuse), ("warm, hierarchy rebuilt", rebuild)):
-            w, c = time.perf_counter(), time.process_time()
-            rp.resolve(mask, p)
-            out[label].append((1e3 * (time.perf_counter() - w), 1e3 * (time.process_time() - c)))
+        for label, rp in (("warm + reused hierarchy", reuse), ("warm, hierarchy rebuilt", rebuild),
+                          ("same, direct remedy", direct)):
+            with direct_remedy() if rp is direct else contextlib.nullcontext():
+                w, c = time.perf_counter(), time.process_time()
+                rp.resolve(mask, p)
+                out[label].append((1e3 * (time.perf_counter() - w), 1e3 * (time.process_time() - c)))
         if k % 4 == 0:
             w, c = time.perf_counter(), time.process_time()
             solve(plan_mask(mask, grid, p, goal, radius), grid, p, goal, terminal_radius=radius)
@@ -105,20 +126,25 @@ def run_bench(n: int, duration: float) -> None:
     ctrl = ("nadf", {"scaling": "unit"})
     out = {}
     cpu = {}
-    for label, s, engine in (("sensed", sc, "python"), ("known", known, "python"), ("known compiled", known, "auto")):
+    runs = (("sensed", sc, "python"), ("sensed, direct remedy", sc, "python"), ("known", known, "python"),
+            ("known compiled", known, "auto"))
+    for label, s, engine in runs:
         t0, c0 = time.perf_counter(), time.process_time()
-        r = simulate(s, *ctrl, duration=duration, engine=engine)
+        with direct_remedy() if "direct" in label else contextlib.nullcontext():
+            r = simulate(s, *ctrl, duration=duration, engine=engine)
         out[label] = (time.perf_counter() - t0, r)
         cpu[label] = time.process_time() - c0
         med = r.metrics["resolve_ms_median"]
-        print(f"{label:15} {out[label][0]:7.2f} s wall, {cpu[label]:6.2f} s cpu for {r.metrics['duration_s']:.1f} s "
+        print(f"{label:21} {out[label][0]:7.2f} s wall, {cpu[label]:6.2f} s cpu for {r.metrics['duration_s']:.1f} s "
               f"simulated ({r.status}); replans {r.metrics['replans']}, re-solve median "
               f"{'-' if med is None else f'{med:.1f} ms'}", flush=True)
     per = {k: v[0] / max(v[1].metrics["duration_s"], 1e-9) for k, v in out.items()}
     per_cpu = {k: cpu[k] / max(v[1].metrics["duration_s"], 1e-9) for k, v in out.items()}
     print(f"cost per simulated second ({machine().split('; ')[-1]}): sensed / known (python) = "
           f"{per['sensed'] / per['known']:.2f}x wall, {per_cpu['sensed'] / per_cpu['known']:.2f}x cpu (target <= 3x); "
-          f"sensed / known (compiled) = {per['sensed'] / per['known compiled']:.0f}x wall")
+          f"sensed / known (compiled) = {per['sensed'] / per['known compiled']:.0f}x wall; with the direct remedy "
+          f"{per['sensed, direct remedy'] / per['known']:.2f}x wall, "
+          f"{per_cpu['sensed, direct remedy'] / per_cpu['known']:.2f}x cpu")
 
 
 def main(argv=None) -> int:

@@ -159,7 +159,9 @@ def resolved_cells(
     """Cells of ``region`` with a face difference ``>= THETA * scale`` (bool (ny, nx)): the
     differences of :func:`hpfviz.field.sampling.face_differences`, in one compiled pass."""
     ok = np.zeros(region.shape, dtype=bool)
-    _resolved_kernel(np.ascontiguousarray(W, dtype=float), np.ascontiguousarray(region), cx, cy, float(wall_c),
+    # contiguous copies of box slices too: one compiled signature for every call
+    _resolved_kernel(np.ascontiguousarray(W, dtype=float), np.ascontiguousarray(region),
+                     np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float), float(wall_c),
                      float(wall_value), THETA * scale, ok)
     return ok
 
@@ -351,21 +353,22 @@ def _escape_flow(Fx: FloatArray, Fy: FloatArray, D: BoolArray, ring: BoolArray, 
     ``ESCAPE_FRACTION`` of the largest flux on the ring's faces (walls stay 0): the guidance
     leaves the region the shortest way and then follows the field, and the flow past the
     region's mouth changes by at most that fraction."""
-    by, bx = D.shape
-    fx = Fx[gy0 : gy0 + by, gx0 : gx0 + bx + 1]
-    fy = Fy[gy0 : gy0 + by + 1, gx0 : gx0 + bx]
-    _escape_kernel(fx, fy, np.ascontiguousarray(D), np.ascontiguousarray(ring), ESCAPE_FRACTION)
+    assert Fx.flags.c_contiguous and Fy.flags.c_contiguous, "the face arrays are written in place"
+    _escape_kernel(Fx, Fy, int(gy0), int(gx0), np.ascontiguousarray(D), np.ascontiguousarray(ring), ESCAPE_FRACTION)
 
 
 @jit
-def _escape_kernel(fx: FloatArray, fy: FloatArray, D: BoolArray, ring: BoolArray, fraction: float) -> None:
-    """:func:`_escape_flow` on the box's face views ``fx (by, bx+1)``, ``fy (by+1, bx)`` (in place)."""
+def _escape_kernel(Fx: FloatArray, Fy: FloatArray, gy0: int, gx0: int, D: BoolArray, ring: BoolArray,
+                   fraction: float) -> None:
+    """:func:`_escape_flow` in place on the global face arrays (contiguous: one compiled signature),
+    ``D`` and ``ring`` a box at ``(gy0, gx0)``."""
     by, bx = D.shape
     big = 0.0
     for j in range(by):
         for i in range(bx):
             if ring[j, i]:
-                big = max(big, abs(fx[j, i + 1]), abs(fx[j, i]), abs(fy[j + 1, i]), abs(fy[j, i]))
+                y, x = gy0 + j, gx0 + i
+                big = max(big, abs(Fx[y, x + 1]), abs(Fx[y, x]), abs(Fy[y + 1, x]), abs(Fy[y, x]))
     m = fraction * big
     if m == 0.0:
         return
@@ -377,12 +380,12 @@ def _escape_kernel(fx: FloatArray, fy: FloatArray, D: BoolArray, ring: BoolArray
         for i in range(1, bx):
             if (D[j, i] or D[j, i - 1]) and (D[j, i] or ring[j, i]) and (D[j, i - 1] or ring[j, i - 1]):
                 d = dist[j, i - 1] - dist[j, i]
-                fx[j, i] = m if d > 0 else (-m if d < 0 else 0.0)
+                Fx[gy0 + j, gx0 + i] = m if d > 0 else (-m if d < 0 else 0.0)
     for j in range(1, by):
         for i in range(bx):
             if (D[j, i] or D[j - 1, i]) and (D[j, i] or ring[j, i]) and (D[j - 1, i] or ring[j - 1, i]):
                 d = dist[j - 1, i] - dist[j, i]
-                fy[j, i] = m if d > 0 else (-m if d < 0 else 0.0)
+                Fy[gy0 + j, gx0 + i] = m if d > 0 else (-m if d < 0 else 0.0)
 
 
 def _faces(mask: BoolArray, axis: int) -> FloatArray:

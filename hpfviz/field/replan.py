@@ -16,7 +16,10 @@ What is reused: the previous potential (as ``x0``), the solve options, and the m
 below its grid levels (a sparse LU or Cholesky factor, or the graph levels), kept in a
 :class:`~hpfviz.field.gmg.HierarchyCache` while the mask changes a few cells at a time.  The fine
 level and the grid levels are rebuilt for each mask, so every re-solve is a solve of the new mask
-to the usual tolerance (docs/solvers.md).
+to the usual tolerance (docs/solvers.md).  The flatness remedy keeps its own
+:class:`~hpfviz.field.flatness.RemedyCache`: the LU factors of small nested sub-problems by
+geometry (a repeated one is solved with the very factor a fresh LU computes) and the coarse
+solves of the large ones' multigrid.
 """
 
 from __future__ import annotations

@@ -75,23 +75,52 @@ GMG_MAXITER = 40
 hold the residual above ``GMG_TOL``; ``SUB_TOL`` is reached in about 15 from a zero guess)."""
 GMG_MIN = 6000
 """Unknowns from which ``method="auto"`` solves a sub-problem by multigrid (below: sparse LU)."""
-CACHE_MAX = 6000
-"""Largest sub-problem (unknowns) whose LU factor a :class:`RemedyCache` keeps."""
+CACHE_MAX = 2000
+"""Largest sub-problem (unknowns) whose LU factor a :class:`RemedyCache` keeps (the repeated
+sub-problems of a sensed run are slits and pockets; a larger factor costs more memory than it
+saves)."""
 
 
 class RemedyCache:
     """LU factors of nested sub-problems kept from one field to the next (a
     :class:`~hpfviz.field.replan.Replanner`'s re-solves), keyed by the sub-problem's geometry
     (domain, fixed cells, conductances, wall conductance): the matrix depends on nothing else, so
-    a hit solves with the very factor a fresh LU would compute.  At most ``max_entries`` factors,
-    the oldest dropped first."""
+    a hit solves with the very factor a fresh LU would compute.  Factors of at most ``CACHE_MAX``
+    unknowns are kept, together at most ``max_nnz`` nonzeros of L and U (about 12 bytes each), the
+    least recently used dropped first."""
 
-    def __init__(self, max_entries: int = 4096) -> None:
-        self.max_entries = max_entries
+    def __init__(self, max_nnz: int = 3_000_000) -> None:
+        self.max_nnz = max_nnz
         self.factors: dict[tuple[Any, ...], Any] = {}
+        self.nnz = 0  # nonzeros of the kept factors
         self.hits = 0
         self.misses = 0
         self.hierarchies: dict[tuple[int, int], HierarchyCache] = {}
+
+    @staticmethod
+    def key(sub: Problem) -> tuple[Any, ...]:
+        return (sub.domain.shape, float(sub.wall_c), np.packbits(sub.domain).tobytes(),
+                np.packbits(sub.fixed).tobytes(), np.ascontiguousarray(sub.cx).tobytes(),
+                np.ascontiguousarray(sub.cy).tobytes())
+
+    def factor(self, sub: Problem, n_unknown: int) -> Any:
+        """The SuperLU factor of ``sub``'s matrix (:func:`hpfviz.field.solvers.spd_lu`) of
+        ``n_unknown`` unknowns, kept when it is small."""
+        if n_unknown > CACHE_MAX:
+            return spd_lu(sub.system()[0])
+        k = self.key(sub)
+        lu = self.factors.pop(k, None)
+        if lu is not None:
+            self.hits += 1
+            self.factors[k] = lu  # now the most recently used
+            return lu
+        self.misses += 1
+        lu = spd_lu(sub.system()[0])
+        self.factors[k] = lu
+        self.nnz += _nnz(lu)
+        while self.nnz > self.max_nnz and len(self.factors) > 1:
+            self.nnz -= _nnz(self.factors.pop(next(iter(self.factors))))
+        return lu
 
     def hierarchy(self, shape: tuple[int, int]) -> HierarchyCache:
         """The multigrid kept for the large sub-problems of a box ``shape``: the first nested
@@ -105,26 +134,9 @@ class RemedyCache:
             hc = self.hierarchies[shape] = HierarchyCache()
         return hc
 
-    @staticmethod
-    def key(sub: Problem) -> tuple[Any, ...]:
-        return (sub.domain.shape, float(sub.wall_c), np.packbits(sub.domain).tobytes(),
-                np.packbits(sub.fixed).tobytes(), np.ascontiguousarray(sub.cx).tobytes(),
-                np.ascontiguousarray(sub.cy).tobytes())
 
-    def factor(self, sub: Problem) -> Any:
-        """The SuperLU factor of ``sub``'s matrix (:func:`hpfviz.field.solvers.spd_lu`)."""
-        k = self.key(sub)
-        lu = self.factors.get(k)
-        if lu is not None:
-            self.hits += 1
-            return lu
-        self.misses += 1
-        A, _, _ = sub.system()
-        lu = spd_lu(A)
-        if len(self.factors) >= self.max_entries:
-            del self.factors[next(iter(self.factors))]
-        self.factors[k] = lu
-        return lu
+def _nnz(lu: Any) -> int:
+    return int(lu.L.nnz + lu.U.nnz)
 
 
 def _solve_sub(sub: Problem, n_unknown: int, scale: float, guess: FloatArray, method: str,
@@ -144,8 +156,8 @@ def _solve_sub(sub: Problem, n_unknown: int, scale: float, guess: FloatArray, me
         if extra["residual"] <= SUB_TOL:
             return delta / p2
         method = "direct"
-    if method == "auto" and n_unknown > 0 and (cache is None or n_unknown <= CACHE_MAX):
-        lu = cache.factor(sub) if cache is not None else spd_lu(sub.system()[0])
+    if method == "auto" and n_unknown > 0:
+        lu = cache.factor(sub, n_unknown) if cache is not None else spd_lu(sub.system()[0])
         u, _, _, _, rhs = sub.stencil()
         return sub.assemble(lu.solve(rhs[u]))
     method = "direct" if method == "auto" else method

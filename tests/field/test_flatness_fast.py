@@ -131,7 +131,8 @@ def test_a_cached_factor_gives_the_fresh_lu_solution_bit_for_bit():
     dom = rng.random((30, 40)) < 0.8
     fixed = dom & (rng.random(dom.shape) < 0.1)
     fx, fy = interior_faces(dom)
-    cache = FL.RemedyCache(max_entries=2)
+    cache = FL.RemedyCache()
+    tight = FL.RemedyCache(max_nnz=1)  # room for one factor: the latest
     for wall_c in (0.0, 1.0):
         for _ in range(3):  # new data, the same geometry: one factor
             vals = np.where(fixed, rng.standard_normal(dom.shape) * 1e-40, 0.0)
@@ -140,7 +141,12 @@ def test_a_cached_factor_gives_the_fresh_lu_solution_bit_for_bit():
             fast = FL._solve_sub(sub, int(sub.unknown.sum()), 1e-40, np.zeros(dom.shape), "auto", cache)
             fresh = FL._solve_sub(sub, int(sub.unknown.sum()), 1e-40, np.zeros(dom.shape), "direct", None)
             np.testing.assert_array_equal(fast, fresh)
+            tight_solve = FL._solve_sub(sub, int(sub.unknown.sum()), 1e-40, np.zeros(dom.shape), "auto", tight)
+            np.testing.assert_array_equal(tight_solve, fresh)
     assert cache.misses == 2 and cache.hits == 4 and len(cache.factors) == 2
+    assert cache.nnz == sum(lu.L.nnz + lu.U.nnz for lu in cache.factors.values())
+    assert len(tight.factors) == 1 and tight.misses == 2 and tight.hits == 4
+    assert tight.nnz == sum(lu.L.nnz + lu.U.nnz for lu in tight.factors.values())
 
 
 def escape_reference(Fx, Fy, D, ring, gy0, gx0):

@@ -36,10 +36,11 @@ the domain flat below THETA, so the first nested region can hold most of the gri
 regions are small slits and pockets, many of them the same from one re-solve to the next.  With
 ``method="auto"`` a sub-problem of at least ``GMG_MIN`` unknowns is solved by geometric
 multigrid from the enclosing level's values, aiming at a relative residual of ``GMG_TOL`` (the
-direct LU takes over if it stops short of ``SUB_TOL``),
-a smaller one by the sparse LU; a :class:`RemedyCache` keeps the LU factors of small sub-problems
-by geometry, so a repeated sub-problem costs one triangular solve (the same factor: bit for bit
-the same solution).  ``method="direct"`` solves every sub-problem by its own LU.
+direct LU takes over if it stops short of ``SUB_TOL``), a smaller one by the sparse LU; a
+:class:`RemedyCache` keeps the LU factors of small sub-problems by geometry, so a repeated
+sub-problem costs one triangular solve (the same factor: bit for bit the same solution, so the
+remedy's result never depends on what the cache holds).  ``method="direct"`` solves every
+sub-problem by its own LU.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ import numpy as np
 
 from ._jit import jit
 from ._types import BoolArray, FloatArray
-from .gmg import HierarchyCache, solve_gmg_problem
+from .gmg import solve_gmg_problem
 from .grid import Grid
 from .linear import solve_problem
 from .problem import Problem
@@ -95,7 +96,6 @@ class RemedyCache:
         self.nnz = 0  # nonzeros of the kept factors
         self.hits = 0
         self.misses = 0
-        self.hierarchies: dict[tuple[int, int], HierarchyCache] = {}
 
     @staticmethod
     def key(sub: Problem) -> tuple[Any, ...]:
@@ -122,18 +122,6 @@ class RemedyCache:
             self.nnz -= _nnz(self.factors.pop(next(iter(self.factors))))
         return lu
 
-    def hierarchy(self, shape: tuple[int, int]) -> HierarchyCache:
-        """The multigrid kept for the large sub-problems of a box ``shape``: the first nested
-        region of consecutive re-solves keeps its box while the robot moves, and its coarse solve
-        is reused on the :class:`~hpfviz.field.gmg.HierarchyCache`'s terms (CG still converges
-        to the tolerance)."""
-        hc = self.hierarchies.get(shape)
-        if hc is None:
-            if len(self.hierarchies) >= 16:
-                del self.hierarchies[next(iter(self.hierarchies))]
-            hc = self.hierarchies[shape] = HierarchyCache()
-        return hc
-
 
 def _nnz(lu: Any) -> int:
     return int(lu.L.nnz + lu.U.nnz)
@@ -150,9 +138,8 @@ def _solve_sub(sub: Problem, n_unknown: int, scale: float, guess: FloatArray, me
         # leave: solve for the data times a power of two near 1 / scale (exact in both directions)
         p2 = 2.0 ** -math.frexp(scale)[1]
         unit = replace(sub, values=sub.values * p2, wall_value=sub.wall_value * p2)
-        hc = None if cache is None else cache.hierarchy(sub.domain.shape)
         x0 = np.where(unit.unknown, guess * p2, 0.0)
-        delta, extra = solve_gmg_problem(unit, x0, tol=GMG_TOL, cache=hc, maxiter=GMG_MAXITER)
+        delta, extra = solve_gmg_problem(unit, x0, tol=GMG_TOL, maxiter=GMG_MAXITER)
         if extra["residual"] <= SUB_TOL:
             return delta / p2
         method = "direct"

@@ -18,8 +18,8 @@ below its grid levels (a sparse LU or Cholesky factor, or the graph levels), kep
 level and the grid levels are rebuilt for each mask, so every re-solve is a solve of the new mask
 to the usual tolerance (docs/solvers.md).  The flatness remedy keeps its own
 :class:`~hpfviz.field.flatness.RemedyCache`: the LU factors of small nested sub-problems by
-geometry (a repeated one is solved with the very factor a fresh LU computes) and the coarse
-solves of the large ones' multigrid.
+geometry (a repeated one is solved with the very factor a fresh LU computes, so the remedied
+field does not depend on what the cache holds).
 """
 
 from __future__ import annotations

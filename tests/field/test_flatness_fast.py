@@ -63,11 +63,14 @@ def test_fast_remedy_equals_the_direct_one_on_the_maze(monkeypatch, bc):
     fast = FL.remedy(f.problem, f.potential, Fx, Fy, method="auto", cache=cache)
     assert len(spy.residuals) >= 5 and max(spy.residuals) <= FL.SUB_TOL
     assert_close_per_level(direct, fast, sc.world.resolution)
-    # again, with every small factor and every box's coarse solve taken from the cache
+    # again, with every small factor taken from the cache: the result does not depend on it
     misses = cache.misses
     again = FL.remedy(f.problem, f.potential, Fx, Fy, method="auto", cache=cache)
     assert cache.misses == misses and cache.hits > 0
-    assert_close_per_level(direct, again, sc.world.resolution)
+    uncached = FL.remedy(f.problem, f.potential, Fx, Fy, method="auto")
+    for k in range(5):
+        np.testing.assert_array_equal(again[k], fast[k])
+        np.testing.assert_array_equal(uncached[k], fast[k])
 
 
 @pytest.fixture(scope="module")

@@ -56,14 +56,15 @@ def room(n: int):
 @contextlib.contextmanager
 def direct_remedy():
     """Solves inside use the flatness remedy's direct path (one sparse LU per nested sub-problem)."""
+    import hpfviz.field.deferred as D
     import hpfviz.field.engine as E
 
     inner = E.relative_faces
-    E.relative_faces = lambda prob, V, Fx, Fy, **kw: inner(prob, V, Fx, Fy, method="direct")
+    E.relative_faces = D.relative_faces = lambda prob, V, Fx, Fy, **kw: inner(prob, V, Fx, Fy, method="direct")
     try:
         yield
     finally:
-        E.relative_faces = inner
+        E.relative_faces = D.relative_faces = inner
 
 
 def resolve_bench(n: int) -> None:
@@ -93,15 +94,19 @@ def resolve_bench(n: int) -> None:
     first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal, terminal_radius=radius)
     reuse = Replanner(first, mask=first_mask)
     rebuild = Replanner(first, mask=first_mask, hierarchy=None)
+    deferred = Replanner(first, mask=first_mask)
     direct = Replanner(first, mask=first_mask)
-    out: dict[str, list[tuple[float, float]]] = {"warm + reused hierarchy": [], "warm, hierarchy rebuilt": [],
-                                                  "same, direct remedy": [], "cold": []}
+    out: dict[str, list[tuple[float, float]]] = {"as in a run (remedy deferred)": [], "warm + reused hierarchy": [],
+                                                  "warm, hierarchy rebuilt": [], "same, direct remedy": [],
+                                                  "cold": []}
     for k, (mask, p) in enumerate(seq):
-        for label, rp in (("warm + reused hierarchy", reuse), ("warm, hierarchy rebuilt", rebuild),
-                          ("same, direct remedy", direct)):
+        for label, rp, defer in (("as in a run (remedy deferred)", deferred, True),
+                                 ("warm + reused hierarchy", reuse, False),
+                                 ("warm, hierarchy rebuilt", rebuild, False),
+                                 ("same, direct remedy", direct, False)):
             with direct_remedy() if rp is direct else contextlib.nullcontext():
                 w, c = time.perf_counter(), time.process_time()
-                rp.resolve(mask, p)
+                rp.resolve(mask, p, defer_remedy=defer)
                 out[label].append((1e3 * (time.perf_counter() - w), 1e3 * (time.process_time() - c)))
         if k % 4 == 0:
             w, c = time.perf_counter(), time.process_time()
@@ -112,7 +117,7 @@ def resolve_bench(n: int) -> None:
     for label, v in out.items():
         a = np.asarray(v)
         wall_ms, cpu_ms = np.median(a[:, 0]), np.median(a[:, 1])
-        print(f"  {label:24} {wall_ms:7.1f} / {cpu_ms:6.1f}   p95 wall {np.percentile(a[:, 0], 95):7.1f}"
+        print(f"  {label:30} {wall_ms:7.1f} / {cpu_ms:6.1f}   p95 wall {np.percentile(a[:, 0], 95):7.1f}"
               f"   wall vs cold {wall_ms / cold_wall:.2f}")
     h = reuse.hierarchy
     print(f"  coarse solve built {h.built}, reused {h.reused} times;   target: warm median <= 15 ms")
@@ -161,6 +166,9 @@ def main(argv=None) -> int:
     from hpfviz.sim import simulate
 
     simulate(simulate_once, "kinematic", duration=1.0)  # the lidar's and the belief's kernels
+    # the compiled stepper's kernel (its first call compiles it when numba has no cache for this checkout)
+    simulate(simulate_once.model_copy(update={"sensor": None}), "nadf", {"scaling": "unit"}, duration=1.0,
+             engine="auto")
     if not args.skip_resolve:
         resolve_bench(args.n)
     run_bench(args.n, args.duration)

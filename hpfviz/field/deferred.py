@@ -71,8 +71,8 @@ def remedied(raw: Field, cache: RemedyCache | None = None) -> Field:
     stats = replace(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=int((mag == 0).sum()),
                     min_descent=float(mag.min()))
     info = replace(raw.info, solve_s=raw.info.solve_s + time.perf_counter() - t0)
-    cache = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}
-    return replace(raw, faces=faces, descent=descent, stats=stats, info=info, _cache=cache)
+    kept = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}
+    return replace(raw, faces=faces, descent=descent, stats=stats, info=info, _cache=kept)
 
 
 @dataclass

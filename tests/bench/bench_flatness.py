@@ -3,9 +3,9 @@
     python tests/bench/bench_flatness.py [--n 256] [--duration 60]
 
 A lidar-sensed NADF run in the paper room at n x n (the run of tests/bench/bench_sensing.py,
-part 2) is simulated once; the inputs of every flatness remedy it ran (the solved problem, its
-potential and raw faces: hpfviz.field.flatness.relative_faces) are kept.  They are then replayed
-in order, interleaved in one process:
+part 2) is simulated once; the inputs of the flatness remedy of every re-plan (the solved
+problem, its potential and raw faces; the run itself defers most remedies,
+hpfviz.field.deferred) are kept.  They are then replayed in order, interleaved in one process:
 
 * ``direct``: every nested sub-problem by its own sparse LU (the remedy before the fast path);
 * ``auto``: multigrid for large sub-problems, LU factors kept by a RemedyCache (what the
@@ -32,22 +32,28 @@ from bench_sensing import machine, room  # noqa: E402
 
 
 def capture(n: int, duration: float) -> list[tuple]:
-    import hpfviz.field.engine as E
+    """The remedy inputs of every re-plan of the run: its solves (the re-planner defers the remedy,
+    so most of them never run it) with their problem, potential and raw faces."""
+    import hpfviz.field.replan as R
+    from hpfviz.field.sampling import face_flux
     from hpfviz.sim import simulate
 
     cap = []
-    inner = E.relative_faces
+    inner = R.solve
 
-    def keep(prob, V, Fx, Fy, **kw):
-        cap.append((prob, V.copy(), Fx.copy(), Fy.copy()))
-        return inner(prob, V, Fx, Fy, **kw)
+    def keep(*a, **kw):
+        f = inner(*a, **kw)
+        p = f.problem
+        Fx, Fy = face_flux(f.potential, p.domain, p.cx, p.cy, f.grid.resolution, p.wall_c, p.wall_value)
+        cap.append((p, f.potential.copy(), Fx, Fy))
+        return f
 
-    E.relative_faces = keep
+    R.solve = keep
     try:
         r = simulate(room(n), "nadf", {"scaling": "unit"}, duration=duration, engine="python")
     finally:
-        E.relative_faces = inner
-    print(f"sensed NADF run at {n}^2: {r.status} at {r.metrics['duration_s']:.1f} s, {len(cap)} remedies")
+        R.solve = inner
+    print(f"sensed NADF run at {n}^2: {r.status} at {r.metrics['duration_s']:.1f} s, {len(cap)} re-plans")
     return cap
 
 

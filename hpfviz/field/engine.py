@@ -24,6 +24,7 @@ from ._types import BoolArray, FloatArray, PointLike, Progress
 from .analytic import RoadField, field_for
 from .flatness import RemedyCache, relative_faces
 from .gmg import GMG, HierarchyCache, Level, pcg
+from .gmg_fine import warm_up_levels
 from .grid import Grid
 from .guidance import ROUNDOFF, FieldStats, TraceBatch, trace_batch, unitize
 from .linear import solve_problem
@@ -208,12 +209,54 @@ def _magnitudes(g: FloatArray, m: BoolArray, out: FloatArray) -> None:
                 n += 1
 
 
+@jit
+def _min_magnitude_kernel(g: FloatArray, m: BoolArray) -> tuple[float, int]:
+    lo = np.inf
+    zeros = 0
+    for j in range(m.shape[0]):
+        for i in range(m.shape[1]):
+            if m[j, i]:
+                v = np.sqrt(g[j, i, 0] * g[j, i, 0] + g[j, i, 1] * g[j, i, 1])
+                lo = min(lo, v)
+                zeros += v == 0.0
+    return lo, zeros
+
+
+def _min_magnitude(g: FloatArray, m: BoolArray) -> tuple[float, int]:
+    """(min |g|, cells with |g| = 0) over the cells of mask ``m``: :func:`magnitudes` without
+    the array."""
+    lo, zeros = _min_magnitude_kernel(np.ascontiguousarray(g), np.ascontiguousarray(m))
+    return float(lo), int(zeros)
+
+
 def magnitudes(g: FloatArray, m: BoolArray) -> FloatArray:
     """|g| over the cells of mask ``m`` (row-major), one compiled pass (``norm(g[m], axis=1)``
     copies the vectors first)."""
     out = np.empty(int(np.count_nonzero(m)))
     _magnitudes(np.ascontiguousarray(g), np.ascontiguousarray(m), out)
     return out
+
+
+@jit
+def _central_magnitudes(Fx: FloatArray, Fy: FloatArray, m: BoolArray, out: FloatArray) -> None:
+    """|central difference -grad V| (the mean of each axis' two face fluxes) over the cells of
+    ``m`` (row-major)."""
+    n = 0
+    for j in range(m.shape[0]):
+        for i in range(m.shape[1]):
+            if m[j, i]:
+                gx = 0.5 * (Fx[j, i + 1] + Fx[j, i])
+                gy = 0.5 * (Fy[j + 1, i] + Fy[j, i])
+                out[n] = np.sqrt(gx * gx + gy * gy)
+                n += 1
+
+
+def _stats(mag: FloatArray, h: float, floor: float) -> tuple[float, float, int]:
+    """(min, median, flat count) of the magnitudes ``mag`` (reordered in place)."""
+    if not mag.size:
+        return 0.0, 0.0, 0
+    flat = int(np.count_nonzero(mag * h <= max(ROUNDOFF, floor)))
+    return float(mag.min()), float(np.median(mag, overwrite_input=True)), flat
 
 
 def raw_stats(
@@ -224,11 +267,18 @@ def raw_stats(
     |grad V| h is below round-off (:data:`ROUNDOFF`) or below ``floor`` (10x the solver's
     relative residual: differences smaller than the equation error are solver noise)."""
     m = domain & ~goal_cells
-    if not m.any():
-        return 0.0, 0.0, 0
-    mag = magnitudes(g, m)
-    flat = int((mag * h <= max(ROUNDOFF, floor)).sum())
-    return float(mag.min()), float(np.median(mag)), flat
+    return _stats(magnitudes(g, m), h, floor)
+
+
+def flux_stats(
+    Fx: FloatArray, Fy: FloatArray, domain: BoolArray, goal_cells: BoolArray, h: float, floor: float = 0.0,
+) -> tuple[float, float, int]:
+    """:func:`raw_stats` of the central difference -grad V of the face fluxes ``Fx``, ``Fy``
+    (:func:`~hpfviz.field.sampling.face_flux`), in one compiled pass."""
+    m = np.ascontiguousarray(domain & ~goal_cells)
+    mag = np.empty(int(np.count_nonzero(m)))
+    _central_magnitudes(np.ascontiguousarray(Fx), np.ascontiguousarray(Fy), m, mag)
+    return _stats(mag, h, floor)
 
 
 def _solve(
@@ -289,11 +339,7 @@ def _solve(
     if flatness not in ("relative", "none"):
         raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
     Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
-    g_raw = np.zeros(V.shape + (2,))
-    g_raw[..., 0] = 0.5 * (Fx[:, 1:] + Fx[:, :-1])  # the central difference -grad V per cell
-    g_raw[..., 1] = 0.5 * (Fy[1:, :] + Fy[:-1, :])
-    g_raw[~prob.domain] = 0.0
-    mn, med, flat = raw_stats(V, g_raw, prob.domain, g_cells, blocked, h, floor=10.0 * info.residual)
+    mn, med, flat = flux_stats(Fx, Fy, prob.domain, g_cells, h, floor=10.0 * info.residual)
     levels = 0
     if flatness == "relative":  # a no-op when every cell is resolved
         Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="auto", cache=remedy_cache)
@@ -301,12 +347,12 @@ def _solve(
     faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
     descent = centre_values(faces)
     inner = prob.domain & ~g_cells
-    mag = magnitudes(descent, inner) if inner.any() else np.zeros(1)
+    min_descent, zero_descent = _min_magnitude(descent, inner) if inner.any() else (0.0, 1)
     stats = FieldStats(
         min_grad=mn, median_grad=med, flat_cells=flat,
         free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),
         remedy=flatness if levels > 0 else "none", remedy_levels=levels,
-        flat_cells_after=int((mag == 0).sum()), min_descent=float(mag.min()),
+        flat_cells_after=zero_descent, min_descent=min_descent,
     )
     info = replace(info, solve_s=time.perf_counter() - t0)
     return Field(
@@ -431,5 +477,6 @@ def warm_up() -> float:
             solve(dead_end, Grid(nx=20, ny=20, resolution=0.1), (0.15, 0.15), (1.85, 0.15))
             blocked, grid, start, goal, regions = _warm_up_nahpf_layout()
             solve(blocked, grid, start, goal, regions=regions)
+            warm_up_levels()  # deeper hierarchies than these solves'
             _WARM["done"] = True
     return time.perf_counter() - t0

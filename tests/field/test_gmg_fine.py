@@ -136,11 +136,16 @@ def test_packed_pcg_matches_the_general_path(bc):
 
 
 @pytest.mark.parametrize("first", [0, 1])
-def test_packed_coarse_level_equals_the_natural_one(stencil, first):
-    """Intermediate levels (float32 conductances, sums of fine ones) in the packed layout."""
+@pytest.mark.parametrize("scale", [1.0, 0.7])
+def test_packed_coarse_level_equals_the_natural_one(stencil, first, scale):
+    """Intermediate levels (conductances sums of fine ones: small integers held in bytes for eq. 1,
+    float32 for NAHPF-like ones) in the packed layout."""
     u, cx, cy, dg, _ = stencil
-    lv = G.Level(u, cx, cy, dg).coarsen()
+    lv = G.Level(u, scale * cx, scale * cy, dg).coarsen()
     pl = F.PackedLevel(lv)
+    assert pl.C.dtype == (np.uint8 if scale == 1.0 else np.float32)
+    assert np.array_equal(pl.G, F.PackedFine(lv.shape).to_packed(lv.diag, np.float32))
+    assert np.array_equal(pl.D, F.PackedFine(lv.shape).to_packed(lv.invd, np.float32))
     rng = np.random.default_rng(4)
     b = np.where(lv.m, rng.standard_normal(lv.shape), 0.0)
     vp = np.zeros((lv.shape[0] + 2, lv.shape[1] + 2))
@@ -158,3 +163,71 @@ def test_packed_coarse_level_equals_the_natural_one(stencil, first):
     G._residual_restrict(vp, b, lv.cx, lv.cy, lv.diag, rc_ref)
     F.residual_restrict_g(X, B, pl.C, pl.G, rc)
     assert np.allclose(rc, rc_ref, rtol=0, atol=1e-4 * np.abs(rc_ref).max())
+    if scale == 1.0:  # the byte conductances give the very arithmetic of float32 ones
+        X32 = np.zeros_like(X)
+        for _ in range(2):
+            F.sweep_g(X32, B, pl.C.astype(np.float32), pl.D, first)
+        assert np.array_equal(X32, X)
+
+
+
+@pytest.mark.parametrize("first", [0, 1])
+def test_a_sweep_from_zero_ignores_what_the_iterate_held(stencil, first):
+    """The V-cycles' first sweep starts from a zero iterate without zeroing it first: the fine
+    and the coarse packed kernels equal the plain sweep of a zeroed iterate (exactly)."""
+    u, cx, cy, dg, _ = stencil
+    rng = np.random.default_rng(5)
+    fine = F.PackedFine.build(u, cx, cy, dg)
+    B = fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+    garbage = fine.to_packed(rng.standard_normal(u.shape) + 3.0, np.float32)  # halo stays 0
+    ref = fine.zeros(np.float32)
+    F.sweep(ref, B, fine.code, fine.D, first)
+    F.sweep_from_zero(garbage, B, fine.code, fine.D, first)
+    assert np.array_equal(garbage, ref) and np.abs(ref).max() > 0
+    lv = G.Level(u, cx, cy, dg).coarsen()
+    pl = F.PackedLevel(lv)
+    Bc = F.PackedFine(lv.shape).to_packed(np.where(lv.m, rng.standard_normal(lv.shape), 0.0), np.float32)
+    ref_c = np.zeros(pl.pshape, np.float32)
+    X = F.PackedFine(lv.shape).to_packed(rng.standard_normal(lv.shape) - 2.0, np.float32)
+    F.sweep_g(ref_c, Bc, pl.C, pl.D, first)
+    F.sweep_g_from_zero(X, Bc, pl.C, pl.D, first)
+    assert np.array_equal(X, ref_c) and np.abs(ref_c).max() > 0
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.7])
+def test_packed_to_packed_transfers_equal_the_natural_ones(stencil, scale):
+    """Restriction into the next packed level's right-hand side and prolongation from its packed
+    correction do the natural-layout transfers' arithmetic exactly (odd sides: partial blocks)."""
+    from hpfviz.field import gmg_transfer as T
+
+    u, cx, cy, dg, _ = stencil
+    rng = np.random.default_rng(6)
+    fine = F.PackedFine.build(u, cx, cy, dg)
+    lv1 = G.Level(u, scale * cx, scale * cy, dg).coarsen()
+    lv2 = lv1.coarsen()
+    pack1 = F.PackedFine(lv1.shape).to_packed
+    pack2 = F.PackedFine(lv2.shape).to_packed
+    # fine -> level 1
+    B = fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+    X = fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+    rc = np.zeros(lv1.shape)
+    F.residual_restrict(X, B, fine.code, rc)
+    Bc = np.zeros((2, lv1.shape[0] + 2, (lv1.shape[1] + 1) // 2 + 2), np.float32)
+    T.residual_restrict_packed(X, B, fine.code, Bc)
+    assert np.array_equal(Bc, pack1(rc, np.float32)) and np.abs(rc).max() > 0
+    e = rng.standard_normal(lv1.shape).astype(np.float32)
+    ep = np.zeros((lv1.shape[0] + 2, lv1.shape[1] + 2))
+    ep[1:-1, 1:-1] = e
+    X2 = X.copy()
+    F.prolong_add(X, ep, fine.D, 2.0)
+    T.prolong_add_packed(X2, pack1(e, np.float32), fine.D, 2.0)
+    assert np.array_equal(X, X2)
+    # level 1 -> level 2 (byte or float32 conductances)
+    pl = F.PackedLevel(lv1)
+    B1 = pack1(np.where(lv1.m, rng.standard_normal(lv1.shape), 0.0), np.float32)
+    X1 = pack1(np.where(lv1.m, rng.standard_normal(lv1.shape), 0.0), np.float32)
+    rc2 = np.zeros(lv2.shape)
+    F.residual_restrict_g(X1, B1, pl.C, pl.G, rc2)
+    Bc2 = np.zeros((2, lv2.shape[0] + 2, (lv2.shape[1] + 1) // 2 + 2), np.float32)
+    T.residual_restrict_g_packed(X1, B1, pl.C, pl.G, Bc2)
+    assert np.array_equal(Bc2, pack2(rc2, np.float32)) and np.abs(rc2).max() > 0

@@ -34,7 +34,7 @@ from scipy import ndimage
 
 from ._types import BoolArray
 from .engine import Field, magnitudes
-from .flatness import relative_faces, resolved_cells
+from .flatness import RemedyCache, relative_faces, resolved_cells
 from .sampling import build_faces, centre_values, face_flux
 
 MARGIN = 3
@@ -52,14 +52,16 @@ def unresolved(field: Field) -> BoolArray:
     return out
 
 
-def remedied(raw: Field) -> Field:
-    """The field a ``flatness="relative"`` solve gives, from the same solve with ``flatness="none"``."""
+def remedied(raw: Field, cache: RemedyCache | None = None) -> Field:
+    """The field a ``flatness="relative"`` solve gives, from the same solve with ``flatness="none"``;
+    ``cache`` the remedy's factors (:class:`~hpfviz.field.flatness.RemedyCache`: exact, so the
+    result does not depend on it)."""
     t0 = time.perf_counter()
     prob = raw.problem
     assert prob is not None, "the flatness remedy needs the field's problem"
     h = raw.grid.resolution
     Fx, Fy = face_flux(raw.potential, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
-    Fx, Fy, levels = relative_faces(prob, raw.potential, Fx, Fy, method="direct")
+    Fx, Fy, levels = relative_faces(prob, raw.potential, Fx, Fy, method="auto", cache=cache)
     if levels == 0:
         return raw
     faces = build_faces(Fx, Fy, prob.domain, raw.start_cells & prob.fixed, raw.goal_cells, raw.goal, h)
@@ -69,8 +71,8 @@ def remedied(raw: Field) -> Field:
     stats = replace(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=int((mag == 0).sum()),
                     min_descent=float(mag.min()))
     info = replace(raw.info, solve_s=raw.info.solve_s + time.perf_counter() - t0)
-    cache = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}
-    return replace(raw, faces=faces, descent=descent, stats=stats, info=info, _cache=cache)
+    kept = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}
+    return replace(raw, faces=faces, descent=descent, stats=stats, info=info, _cache=kept)
 
 
 @dataclass
@@ -80,6 +82,7 @@ class Deferred:
 
     raw: Field
     touched: BoolArray | None
+    cache: RemedyCache | None = None
     _full: Field | None = None
 
     @property
@@ -91,18 +94,18 @@ class Deferred:
         if self.touched is None:
             return self.raw
         if self._full is None:
-            self._full = remedied(self.raw)
+            self._full = remedied(self.raw, self.cache)
         return self._full
 
 
-def defer(raw: Field) -> Deferred:
+def defer(raw: Field, cache: RemedyCache | None = None) -> Deferred:
     """The pending remedy of ``raw`` (solved with ``flatness="none"``); applied at once when its
-    reach meets the terminal cells."""
+    reach meets the terminal cells.  ``cache`` the remedy's factors (:func:`remedied`)."""
     D = unresolved(raw)
     if not D.any():
         return Deferred(raw, None)
     touched: BoolArray = ndimage.maximum_filter(D, size=2 * MARGIN + 1, mode="constant", cval=False)
-    d = Deferred(raw, touched)
+    d = Deferred(raw, touched, cache)
     if (touched & (raw.start_cells | raw.goal_cells)).any():
         d.apply()
     return d

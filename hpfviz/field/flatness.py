@@ -30,18 +30,35 @@ paper's Neumann setting (eq. 1) walls are insulating and the dead-end potential 
 unknown interior constant with sign-changing exponentially small modes, which a logarithm
 cannot resolve; the relative re-solve treats both boundary settings, and NAHPF conductances,
 with one exact mechanism and keeps the Neumann streamlines (no switch to another field).
+
+Cost (docs/solvers.md, "Re-planning on a changing mask").  A source near the goal leaves most of
+the domain flat below THETA, so the first nested region can hold most of the grid; the other
+regions are small slits and pockets, many of them the same from one re-solve to the next.  With
+``method="auto"`` a sub-problem of at least ``GMG_MIN`` unknowns is solved by geometric
+multigrid from the enclosing level's values, aiming at a relative residual of ``GMG_TOL`` (the
+direct LU takes over if it stops short of ``SUB_TOL``), a smaller one by the sparse LU; a
+:class:`RemedyCache` keeps the LU factors of small sub-problems by geometry, so a repeated
+sub-problem costs one triangular solve (the same factor: bit for bit the same solution, so the
+remedy's result never depends on what the cache holds).  ``method="direct"`` solves every
+sub-problem by its own LU.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
 from ._jit import jit
 from ._types import BoolArray, FloatArray
+from .gmg import solve_gmg_problem
 from .grid import Grid
 from .linear import solve_problem
 from .problem import Problem
-from .sampling import face_differences, face_flux
+from .sampling import face_flux
+from .solvers import spd_lu
 
 THETA = 1e-6
 """Relative face difference below which a cell is re-solved at the next level."""
@@ -49,15 +66,137 @@ THETA = 1e-6
 MAX_LEVELS = 80
 ESCAPE_FRACTION = 1e-3
 """Escape flow of an exactly flat region, relative to the flux just outside it (``_escape_flow``)."""
+SUB_TOL = 1e-13
+"""Relative residual a nested solve must reach (the direct LU's is ~1e-15)."""
+GMG_TOL = 1e-14
+"""Relative residual the multigrid aims at: the deeper levels inherit a level's error amplified
+by up to 1 / THETA, and a closer solve costs about one CG iteration from the warm start."""
+GMG_MAXITER = 40
+"""CG iterations after which a nested multigrid solve gives way to the direct LU (round-off can
+hold the residual above ``GMG_TOL``; ``SUB_TOL`` is reached in about 15 from a zero guess)."""
+GMG_MIN = 6000
+"""Unknowns from which ``method="auto"`` solves a sub-problem by multigrid (below: sparse LU)."""
+CACHE_MAX = 2000
+"""Largest sub-problem (unknowns) whose LU factor a :class:`RemedyCache` keeps (the repeated
+sub-problems of a sensed run are slits and pockets; a larger factor costs more memory than it
+saves)."""
+
+
+class RemedyCache:
+    """LU factors of nested sub-problems kept from one field to the next (a
+    :class:`~hpfviz.field.replan.Replanner`'s re-solves), keyed by the sub-problem's geometry
+    (domain, fixed cells, conductances, wall conductance): the matrix depends on nothing else, so
+    a hit solves with the very factor a fresh LU would compute.  Factors of at most ``CACHE_MAX``
+    unknowns are kept, together at most ``max_nnz`` nonzeros of L and U (about 12 bytes each), the
+    least recently used dropped first."""
+
+    def __init__(self, max_nnz: int = 3_000_000) -> None:
+        self.max_nnz = max_nnz
+        self.factors: dict[tuple[Any, ...], Any] = {}
+        self.nnz = 0  # nonzeros of the kept factors
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def key(sub: Problem) -> tuple[Any, ...]:
+        return (sub.domain.shape, float(sub.wall_c), np.packbits(sub.domain).tobytes(),
+                np.packbits(sub.fixed).tobytes(), np.ascontiguousarray(sub.cx).tobytes(),
+                np.ascontiguousarray(sub.cy).tobytes())
+
+    def factor(self, sub: Problem, n_unknown: int) -> Any:
+        """The SuperLU factor of ``sub``'s matrix (:func:`hpfviz.field.solvers.spd_lu`) of
+        ``n_unknown`` unknowns, kept when it is small."""
+        if n_unknown > CACHE_MAX:
+            return spd_lu(sub.system()[0])
+        k = self.key(sub)
+        lu = self.factors.pop(k, None)
+        if lu is not None:
+            self.hits += 1
+            self.factors[k] = lu  # now the most recently used
+            return lu
+        self.misses += 1
+        lu = spd_lu(sub.system()[0])
+        self.factors[k] = lu
+        self.nnz += _nnz(lu)
+        while self.nnz > self.max_nnz and len(self.factors) > 1:
+            self.nnz -= _nnz(self.factors.pop(next(iter(self.factors))))
+        return lu
+
+
+def _nnz(lu: Any) -> int:
+    return int(lu.L.nnz + lu.U.nnz)
+
+
+def _solve_sub(sub: Problem, n_unknown: int, scale: float, guess: FloatArray, method: str,
+               cache: RemedyCache | None) -> FloatArray:
+    """``sub``'s solution ``(ny, nx)`` (NaN off its domain) by ``method`` (see the module doc);
+    ``scale`` the magnitude of its data, ``guess (ny, nx)`` the enclosing level's values less the
+    reference (the multigrid's initial guess: their error is that level's, a small fraction of
+    ``scale``)."""
+    if method == "auto" and n_unknown >= GMG_MIN:
+        # the multigrid's smoother runs in float32, whose range (1e-38) the deep levels' data
+        # leave: solve for the data times a power of two near 1 / scale (exact in both directions)
+        p2 = 2.0 ** -math.frexp(scale)[1]
+        unit = replace(sub, values=sub.values * p2, wall_value=sub.wall_value * p2)
+        x0 = np.where(unit.unknown, guess * p2, 0.0)
+        delta, extra = solve_gmg_problem(unit, x0, tol=GMG_TOL, maxiter=GMG_MAXITER)
+        if extra["residual"] <= SUB_TOL:
+            return delta / p2
+        method = "direct"
+    if method == "auto" and n_unknown > 0:
+        lu = cache.factor(sub, n_unknown) if cache is not None else spd_lu(sub.system()[0])
+        u, _, _, _, rhs = sub.stencil()
+        return sub.assemble(lu.solve(rhs[u]))
+    method = "direct" if method == "auto" else method
+    delta, _ = solve_problem(sub, method=method if n_unknown < 200_000 else "amg", tol=SUB_TOL)
+    return delta
 
 
 def resolved_cells(
     W: FloatArray, region: BoolArray, cx: FloatArray, cy: FloatArray, wall_c: float, wall_value: float, scale: float
 ) -> BoolArray:
-    """Cells of ``region`` with a face difference ``>= THETA * scale`` (bool (ny, nx))."""
-    dx, dy = face_differences(W, region, cx, cy, wall_c, wall_value)
-    s: FloatArray = np.maximum.reduce([np.abs(dx[:, 1:]), np.abs(dx[:, :-1]), np.abs(dy[1:, :]), np.abs(dy[:-1, :])])
-    return region & (s >= THETA * scale)
+    """Cells of ``region`` with a face difference ``>= THETA * scale`` (bool (ny, nx)): the
+    differences of :func:`hpfviz.field.sampling.face_differences`, in one compiled pass."""
+    ok = np.zeros(region.shape, dtype=bool)
+    # contiguous copies of box slices too: one compiled signature for every call
+    _resolved_kernel(np.ascontiguousarray(W, dtype=float), np.ascontiguousarray(region),
+                     np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float), float(wall_c),
+                     float(wall_value), THETA * scale, ok)
+    return ok
+
+
+@jit
+def _resolved_kernel(W: FloatArray, region: BoolArray, cx: FloatArray, cy: FloatArray, wall_c: float,
+                     wall_value: float, threshold: float, ok: BoolArray) -> None:
+    """``ok[j, i]``: cell (j, i) of ``region`` has a face whose conductance-weighted difference
+    (the wall's ghost value ``wall_value`` at conductance ``wall_c`` across a face to a cell off
+    ``region`` or off the grid; Neumann walls 0) reaches ``threshold`` in magnitude."""
+    ny, nx = region.shape
+    for j in range(ny):
+        for i in range(nx):
+            if not region[j, i]:
+                continue
+            v = W[j, i]
+            s = 0.0
+            for f in range(4):
+                if f == 0:
+                    jn, i_n, inside, c = j, i - 1, i > 0, cx[j, i]
+                elif f == 1:
+                    jn, i_n, inside, c = j, i + 1, i < nx - 1, cx[j, i + 1]
+                elif f == 2:
+                    jn, i_n, inside, c = j - 1, i, j > 0, cy[j, i]
+                else:
+                    jn, i_n, inside, c = j + 1, i, j < ny - 1, cy[j + 1, i]
+                if inside and region[jn, i_n]:
+                    d = abs(c * (v - W[jn, i_n]))
+                elif wall_c != 0.0:
+                    d = abs(wall_c * (wall_value - v))
+                elif inside:
+                    d = abs(c * v)  # a neighbour off the region counts as 0 (its face is no wall)
+                else:
+                    d = 0.0
+                s = max(s, d)
+            ok[j, i] = s >= threshold
 
 
 def _ring(D: BoolArray, domain: BoolArray) -> BoolArray:
@@ -71,7 +210,8 @@ def _ring(D: BoolArray, domain: BoolArray) -> BoolArray:
 
 
 def relative_faces(
-    prob: Problem, V: FloatArray, Fx: FloatArray, Fy: FloatArray, *, method: str = "direct"
+    prob: Problem, V: FloatArray, Fx: FloatArray, Fy: FloatArray, *, method: str = "direct",
+    cache: RemedyCache | None = None,
 ) -> tuple[FloatArray, FloatArray, int]:
     """Remedied face fluxes ``(Fx (ny, nx+1), Fy (ny+1, nx))`` [1/m] and the deepest nesting
     level used.
@@ -80,12 +220,27 @@ def relative_faces(
     (:func:`hpfviz.field.sampling.face_flux`).  Faces of resolved cells keep their value; every
     face touching an unresolved cell takes the value of the nested solve that resolves it.
     Each 4-connected unresolved component gets its own reference and scale (a stack of
-    sub-problems, each solved exactly and independently)."""
+    sub-problems, each solved exactly and independently).  ``method`` 'direct' (every
+    sub-problem by its own sparse LU) or 'auto' (multigrid for large ones, a ``cache`` of LU
+    factors for small ones: the module doc)."""
+    Fx, Fy, deepest, _, _ = remedy(prob, V, Fx, Fy, method=method, cache=cache, scales=False)
+    return Fx, Fy, deepest
+
+
+def remedy(
+    prob: Problem, V: FloatArray, Fx: FloatArray, Fy: FloatArray, *, method: str = "direct",
+    cache: RemedyCache | None = None, scales: bool = True,
+) -> tuple[FloatArray, FloatArray, int, FloatArray | None, FloatArray | None]:
+    """:func:`relative_faces` plus, with ``scales``, the scale of the level each face was taken
+    from: ``(Fx, Fy, deepest, Sx (ny, nx+1), Sy (ny+1, nx))`` (1 for the faces of the global
+    solve; a level's scale is the largest magnitude, Dirichlet, or the range, Neumann, of its
+    data; None without ``scales``)."""
     from scipy import ndimage
 
     assert prob.grid is not None, "the flatness remedy works on a problem of a grid"
     h = prob.grid.resolution
     Fx, Fy = Fx.copy(), Fy.copy()
+    Sx, Sy = (np.ones(Fx.shape), np.ones(Fy.shape)) if scales else (None, None)
     W0 = np.where(prob.domain, V, 0.0)
     # stack items: (y0, x0, W, region, wall_value, fixed, scale, level); arrays cropped to a box
     stack = [(0, 0, W0, prob.domain, prob.wall_value, prob.fixed & prob.domain, 1.0, 0)]
@@ -118,6 +273,9 @@ def relative_faces(
             new_scale = float(np.max(np.abs(data))) if prob.wall_c else float(np.max(data) - np.min(data))
             if not new_scale > 0:  # exactly constant data: V is exactly constant in D, no flux
                 _escape_flow(Fx, Fy, D, ring, oy + y0, ox + x0)
+                if Sx is not None and Sy is not None:
+                    Sx[oy + y0 : oy + y1, ox + x0 : ox + x1 + 1][_touching(D, 0)] = scale
+                    Sy[oy + y0 : oy + y1 + 1, ox + x0 : ox + x1][_touching(D, 1)] = scale
                 continue
             sub_dom = D | ring
             fixed = ring | (D & fixed_all[box])
@@ -131,22 +289,34 @@ def relative_faces(
             # Faces from ring cells to domain cells outside D | ring count as walls here; they
             # touch no cell of D, whose faces alone are taken from this level.  A box edge that
             # is not the grid edge only ever touches ring or non-domain cells.
-            n_d = int(D.sum())
-            delta, _ = solve_problem(sub, method=method if n_d < 200_000 else "amg", tol=1e-13)
+            n_d = int(np.count_nonzero(D))  # D holds no fixed cell: its cells are the unknowns
+            delta = _solve_sub(sub, n_d, new_scale, Wb - ref, method, cache)
             delta = np.where(sub_dom, delta, 0.0)
             fxd, fyd = face_flux(delta, sub_dom, scx, scy, h, sub.wall_c, sub.wall_value)
-            mx = np.zeros(fxd.shape, dtype=bool)
-            mx[:, 1:] |= D
-            mx[:, :-1] |= D
-            my = np.zeros(fyd.shape, dtype=bool)
-            my[1:, :] |= D
-            my[:-1, :] |= D
+            mx, my = _touching(D, 0), _touching(D, 1)
             gy0, gx0 = oy + y0, ox + x0
             Fx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = fxd[mx]
             Fy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = fyd[my]
+            if Sx is not None and Sy is not None:
+                Sx[gy0 : gy0 + (y1 - y0), gx0 : gx0 + (x1 - x0) + 1][mx] = new_scale
+                Sy[gy0 : gy0 + (y1 - y0) + 1, gx0 : gx0 + (x1 - x0)][my] = new_scale
             deepest = max(deepest, level + 1)
             stack.append((gy0, gx0, delta, sub_dom, sub.wall_value, fixed, new_scale, level + 1))
-    return Fx, Fy, deepest
+    return Fx, Fy, deepest, Sx, Sy
+
+
+def _touching(D: BoolArray, axis: int) -> BoolArray:
+    """Faces touching a cell of ``D``: x faces ``(ny, nx+1)`` (axis 0) or y faces ``(ny+1, nx)``."""
+    ny, nx = D.shape
+    if axis == 0:
+        m = np.zeros((ny, nx + 1), dtype=bool)
+        m[:, 1:] |= D
+        m[:, :-1] |= D
+    else:
+        m = np.zeros((ny + 1, nx), dtype=bool)
+        m[1:, :] |= D
+        m[:-1, :] |= D
+    return m
 
 
 @jit
@@ -182,26 +352,39 @@ def _escape_flow(Fx: FloatArray, Fy: FloatArray, D: BoolArray, ring: BoolArray, 
     ``ESCAPE_FRACTION`` of the largest flux on the ring's faces (walls stay 0): the guidance
     leaves the region the shortest way and then follows the field, and the flow past the
     region's mouth changes by at most that fraction."""
+    assert Fx.flags.c_contiguous and Fy.flags.c_contiguous, "the face arrays are written in place"
+    _escape_kernel(Fx, Fy, int(gy0), int(gx0), np.ascontiguousarray(D), np.ascontiguousarray(ring), ESCAPE_FRACTION)
+
+
+@jit
+def _escape_kernel(Fx: FloatArray, Fy: FloatArray, gy0: int, gx0: int, D: BoolArray, ring: BoolArray,
+                   fraction: float) -> None:
+    """:func:`_escape_flow` in place on the global face arrays (contiguous: one compiled signature),
+    ``D`` and ``ring`` a box at ``(gy0, gx0)``."""
     by, bx = D.shape
-    fx = Fx[gy0 : gy0 + by, gx0 : gx0 + bx + 1]
-    fy = Fy[gy0 : gy0 + by + 1, gx0 : gx0 + bx]
-    mags = np.concatenate([np.abs(fx[:, 1:][ring]), np.abs(fx[:, :-1][ring]), np.abs(fy[1:, :][ring]),
-                           np.abs(fy[:-1, :][ring])])
-    m = ESCAPE_FRACTION * float(mags.max()) if mags.size else 0.0
+    big = 0.0
+    for j in range(by):
+        for i in range(bx):
+            if ring[j, i]:
+                y, x = gy0 + j, gx0 + i
+                big = max(big, abs(Fx[y, x + 1]), abs(Fx[y, x]), abs(Fy[y + 1, x]), abs(Fy[y, x]))
+    m = fraction * big
     if m == 0.0:
         return
-    region = D | ring
-    dist = np.full(D.shape, np.inf)
-    _ring_distance(np.ascontiguousarray(D), np.ascontiguousarray(ring), dist)
-    both = region[:, 1:] & region[:, :-1] & (D[:, 1:] | D[:, :-1])
-    with np.errstate(invalid="ignore"):  # inf - inf off the region; masked by ``both``
-        step_x = np.sign(dist[:, :-1] - dist[:, 1:])  # +1: the east cell is nearer the ring, flow east
-        step_y = np.sign(dist[:-1, :] - dist[1:, :])
-    inner = np.where(both, m * np.nan_to_num(step_x), 0.0)
-    fx[:, 1:-1] = np.where(both, inner, fx[:, 1:-1])
-    both = region[1:, :] & region[:-1, :] & (D[1:, :] | D[:-1, :])
-    inner = np.where(both, m * np.nan_to_num(step_y), 0.0)
-    fy[1:-1, :] = np.where(both, inner, fy[1:-1, :])
+    dist = np.full((by, bx), np.inf)
+    _ring_distance(D, ring, dist)
+    # a face between two cells of D | ring, one of them in D, flows toward the cell nearer the
+    # ring (+m along the axis); equal distances, or two cells the search did not reach, give 0
+    for j in range(by):
+        for i in range(1, bx):
+            if (D[j, i] or D[j, i - 1]) and (D[j, i] or ring[j, i]) and (D[j, i - 1] or ring[j, i - 1]):
+                d = dist[j, i - 1] - dist[j, i]
+                Fx[gy0 + j, gx0 + i] = m if d > 0 else (-m if d < 0 else 0.0)
+    for j in range(1, by):
+        for i in range(bx):
+            if (D[j, i] or D[j - 1, i]) and (D[j, i] or ring[j, i]) and (D[j - 1, i] or ring[j - 1, i]):
+                d = dist[j - 1, i] - dist[j, i]
+                Fy[gy0 + j, gx0 + i] = m if d > 0 else (-m if d < 0 else 0.0)
 
 
 def _faces(mask: BoolArray, axis: int) -> FloatArray:

@@ -16,7 +16,10 @@ What is reused: the previous potential (as ``x0``), the solve options, and the m
 below its grid levels (a sparse LU or Cholesky factor, or the graph levels), kept in a
 :class:`~hpfviz.field.gmg.HierarchyCache` while the mask changes a few cells at a time.  The fine
 level and the grid levels are rebuilt for each mask, so every re-solve is a solve of the new mask
-to the usual tolerance (docs/solvers.md).
+to the usual tolerance (docs/solvers.md).  The flatness remedy keeps its own
+:class:`~hpfviz.field.flatness.RemedyCache`: the LU factors of small nested sub-problems by
+geometry (a repeated one is solved with the very factor a fresh LU computes, so the remedied
+field does not depend on what the cache holds).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import numpy.typing as npt
 from ..errors import UserError
 from .deferred import Deferred, defer
 from .engine import Field, solve
+from .flatness import RemedyCache
 from .gmg import HierarchyCache
 from .grid import Grid, disk_cells
 from .problem import reachable, stencil_cells
@@ -94,6 +98,7 @@ class Replanner:
         self.goal = (float(field.goal[0]), float(field.goal[1]))
         self._mask: BoolGrid = np.asarray(field.blocked if mask is None else mask, dtype=bool).copy()
         self.hierarchy = HierarchyCache()
+        self.remedy = RemedyCache()
 
     @property
     def field(self) -> Field:
@@ -121,7 +126,7 @@ class Replanner:
             return Replan(None, 1e3 * (time.perf_counter() - t0))
         old = self._field  # its potential is the warm start; a pending remedy of it is dropped
         options = {"bc": old.bc, "terminal_radius": self.radius, "regions": old.regions,
-                   "hierarchy": self.hierarchy, **self.options}
+                   "hierarchy": self.hierarchy, "remedy_cache": self.remedy, **self.options}
         if defer_remedy and options.get("flatness", "relative") == "relative":
             options["flatness"] = "none"
         else:
@@ -132,7 +137,7 @@ class Replanner:
             new = solve(plan_mask(blocked, grid, old.start, self.goal, self.radius), grid, old.start,
                         self.goal, warm=old, **options)
         self._field = new
-        self._deferred = d = defer(new) if defer_remedy else None
+        self._deferred = d = defer(new, self.remedy) if defer_remedy else None
         if d is not None and not d.pending:
             new, self._deferred = d.apply(), None
             self._field = new

@@ -33,9 +33,9 @@ import numpy as np
 from scipy import ndimage
 
 from ._types import BoolArray
-from .engine import Field, magnitudes
+from .engine import Field, guidance_faces
 from .flatness import RemedyCache, relative_faces, resolved_cells
-from .sampling import build_faces, centre_values, face_flux
+from .sampling import face_flux
 
 MARGIN = 3
 """Cells [count] added around the unresolved set: two reach the remedy's effect, one is spare."""
@@ -64,12 +64,10 @@ def remedied(raw: Field, cache: RemedyCache | None = None) -> Field:
     Fx, Fy, levels = relative_faces(prob, raw.potential, Fx, Fy, method="auto", cache=cache)
     if levels == 0:
         return raw
-    faces = build_faces(Fx, Fy, prob.domain, raw.start_cells & prob.fixed, raw.goal_cells, raw.goal, h)
-    descent = centre_values(faces)
-    inner = prob.domain & ~raw.goal_cells
-    mag = magnitudes(descent, inner) if inner.any() else np.zeros(1)
-    stats = replace(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=int((mag == 0).sum()),
-                    min_descent=float(mag.min()))
+    faces, descent, min_descent, zero_descent = guidance_faces(prob, Fx, Fy, raw.start_cells, raw.goal_cells,
+                                                               raw.goal)
+    stats = replace(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=zero_descent,
+                    min_descent=min_descent)
     info = replace(raw.info, solve_s=raw.info.solve_s + time.perf_counter() - t0)
     kept = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}
     return replace(raw, faces=faces, descent=descent, stats=stats, info=info, _cache=kept)

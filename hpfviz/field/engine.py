@@ -281,6 +281,20 @@ def flux_stats(
     return _stats(mag, h, floor)
 
 
+def guidance_faces(
+    prob: Problem, Fx: FloatArray, Fy: FloatArray, s_cells: BoolArray, g_cells: BoolArray, goal: PointLike,
+) -> tuple[FloatArray, FloatArray, float, int]:
+    """A field's guidance from its face fluxes ``Fx``/``Fy`` (raw or remedied): ``(faces (ny, nx, 6),
+    descent (ny, nx, 2), min |descent|, cells of zero descent)`` over the domain off the goal."""
+    assert prob.grid is not None
+    # the V = 1 source cells get a launch vector (a Dirichlet start is not held: no source)
+    faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, prob.grid.resolution)
+    descent = centre_values(faces)
+    inner = prob.domain & ~g_cells
+    min_descent, zero_descent = _min_magnitude(descent, inner) if inner.any() else (0.0, 1)
+    return faces, descent, min_descent, zero_descent
+
+
 def _solve(
     blocked: npt.ArrayLike,
     grid: Grid,
@@ -343,11 +357,7 @@ def _solve(
     levels = 0
     if flatness == "relative":  # a no-op when every cell is resolved
         Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="auto", cache=remedy_cache)
-    # the V = 1 source cells get a launch vector (a Dirichlet start is not held: no source)
-    faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
-    descent = centre_values(faces)
-    inner = prob.domain & ~g_cells
-    min_descent, zero_descent = _min_magnitude(descent, inner) if inner.any() else (0.0, 1)
+    faces, descent, min_descent, zero_descent = guidance_faces(prob, Fx, Fy, s_cells, g_cells, goal)
     stats = FieldStats(
         min_grad=mn, median_grad=med, flat_cells=flat,
         free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),

@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from ._jit import jit, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
-from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed
+from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
 from .pcg import CGOps, cg_iterate
 
 S = TypeVar("S", bound=np.floating[Any])
@@ -158,13 +158,7 @@ def residual_restrict(X: Float32Array, B: Float32Array, code: ByteArray, rc: Flo
         for c in range(2):
             o = 1 - c
             s = (j + c) & 1
-            xc, xm, xd, xu = X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2]
-            bc, cc = B[c, j + 1], code[c, j + 1]
-            for k in range(1, W + 1):
-                cd = cc[k]
-                row[k - 1] = (bc[k] - np.float32(cd >> 4) * xc[k]
-                              + np.float32(cd & 1) * xm[k + s - 1] + np.float32((cd >> 1) & 1) * xm[k + s]
-                              + np.float32((cd >> 2) & 1) * xd[k] + np.float32((cd >> 3) & 1) * xu[k])
+            residual_row(row, X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], code[c, j + 1], s)
             for k in range(W):
                 out[k] += np.float64(row[k])
 

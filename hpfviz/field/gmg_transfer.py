@@ -13,8 +13,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from ._types import ByteArray, Float32Array, FloatArray
+
+
+@jit_inline
+def residual_row(row: Float32Array, xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Array,
+                 bc: Float32Array, cc: ByteArray, s: int) -> None:
+    """``row[k - 1]`` = the residual ``B - A X`` of packed slot ``k`` of one colour's row (``xc`` its
+    values, ``xm`` the other colour's same row, ``xd``/``xu`` the rows below and above, ``s`` the
+    row's stagger), in float32."""
+    for k in range(1, row.shape[0] + 1):
+        cd = cc[k]
+        row[k - 1] = (bc[k] - np.float32(cd >> 4) * xc[k]
+                      + np.float32(cd & 1) * xm[k + s - 1] + np.float32((cd >> 1) & 1) * xm[k + s]
+                      + np.float32((cd >> 2) & 1) * xd[k] + np.float32((cd >> 3) & 1) * xu[k])
 
 
 @jit
@@ -36,13 +49,7 @@ def residual_restrict_packed(X: Float32Array, B: Float32Array, code: ByteArray, 
         for c in range(2):
             o = 1 - c
             s = (j + c) & 1
-            xc, xm, xd, xu = X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2]
-            bc, cc = B[c, j + 1], code[c, j + 1]
-            for k in range(1, W + 1):
-                cd = cc[k]
-                row[k - 1] = (bc[k] - np.float32(cd >> 4) * xc[k]
-                              + np.float32(cd & 1) * xm[k + s - 1] + np.float32((cd >> 1) & 1) * xm[k + s]
-                              + np.float32((cd >> 2) & 1) * xd[k] + np.float32((cd >> 3) & 1) * xu[k])
+            residual_row(row, X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], code[c, j + 1], s)
             for k in range(W):
                 acc[k] += np.float64(row[k])
         if j % 2 == 1 or j == ny - 1:

@@ -34,7 +34,7 @@ from scipy import ndimage
 
 from ._types import BoolArray
 from .engine import Field, guidance_faces
-from .flatness import RemedyCache, relative_faces, resolved_cells
+from .flatness import RemedyCache, relative_faces, unresolved_cells
 from .sampling import face_flux
 
 MARGIN = 3
@@ -47,9 +47,8 @@ def unresolved(field: Field) -> BoolArray:
     prob = field.problem
     assert prob is not None, "the flatness remedy needs the field's problem"
     W = np.where(prob.domain, field.potential, 0.0)
-    ok = resolved_cells(W, prob.domain, prob.cx, prob.cy, prob.wall_c, prob.wall_value, 1.0)
-    out: BoolArray = prob.domain & ~ok & ~(prob.fixed & prob.domain)
-    return out
+    return unresolved_cells(W, prob.domain, prob.cx, prob.cy, prob.wall_c, prob.wall_value, 1.0,
+                            prob.fixed & prob.domain)
 
 
 def remedied(raw: Field, cache: RemedyCache | None = None) -> Field:

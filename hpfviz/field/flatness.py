@@ -165,6 +165,16 @@ def resolved_cells(
     return ok
 
 
+def unresolved_cells(
+    W: FloatArray, region: BoolArray, cx: FloatArray, cy: FloatArray, wall_c: float, wall_value: float, scale: float,
+    fixed: BoolArray,
+) -> BoolArray:
+    """The cells a level re-solves (bool (ny, nx)): cells of ``region``, not ``fixed``, whose face
+    differences all lie below ``THETA * scale`` (:func:`resolved_cells`)."""
+    out: BoolArray = region & ~resolved_cells(W, region, cx, cy, wall_c, wall_value, scale) & ~fixed
+    return out
+
+
 @jit
 def _resolved_kernel(W: FloatArray, region: BoolArray, cx: FloatArray, cy: FloatArray, wall_c: float,
                      wall_value: float, threshold: float, ok: BoolArray) -> None:
@@ -252,8 +262,7 @@ def remedy(
         by, bx = region.shape
         cx = prob.cx[oy : oy + by, ox : ox + bx + 1]
         cy = prob.cy[oy : oy + by + 1, ox : ox + bx]
-        ok = resolved_cells(W, region, cx, cy, prob.wall_c, wall_value, scale)
-        Dall = region & ~ok & ~fixed_all
+        Dall = unresolved_cells(W, region, cx, cy, prob.wall_c, wall_value, scale, fixed_all)
         if not Dall.any():
             continue
         labels, _ = ndimage.label(Dall)

@@ -136,9 +136,8 @@ class Replanner:
         except UserError:  # the robot's cells overlap the goal's: keep the first start as the source
             new = solve(plan_mask(blocked, grid, old.start, self.goal, self.radius), grid, old.start,
                         self.goal, warm=old, **options)
-        self._field = new
-        self._deferred = d = defer(new, self.remedy) if defer_remedy else None
-        if d is not None and not d.pending:
-            new, self._deferred = d.apply(), None
-            self._field = new
-        return Replan(new, 1e3 * (time.perf_counter() - t0), d if self._deferred is not None else None)
+        d = defer(new, self.remedy) if defer_remedy else None
+        if d is not None and not d.pending:  # nothing to remedy, or applied at once
+            new, d = d.apply(), None
+        self._field, self._deferred = new, d
+        return Replan(new, 1e3 * (time.perf_counter() - t0), d)

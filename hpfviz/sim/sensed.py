@@ -155,7 +155,6 @@ class SensedStepper(Stepper):
         self.diffs: list[BeliefDiff] = []
         self._scans = 1 if lidar is not None else 0  # the scan at t = 0 was cast when the first field was solved
         self._replans_due = 1
-        self.defer_remedy = DEFER_REMEDY
         self._names = tuple(ctx.model.state_names)
         super().__init__(ctx, record_every=record_every, on_step=on_step)
         if unreachable_at_start and not self.done:
@@ -193,7 +192,7 @@ class SensedStepper(Stepper):
     def _replan(self, mask: BoolGrid) -> None:
         ctx = self.ctx
         p = self.x[0, :2]
-        r = self.replanner.resolve(mask, (float(p[0]), float(p[1])), defer_remedy=self.defer_remedy)
+        r = self.replanner.resolve(mask, (float(p[0]), float(p[1])), defer_remedy=DEFER_REMEDY)
         if r.field is None:
             if not self.world.movers:
                 self._cut_off(self.t)

@@ -12,6 +12,9 @@ import numpy as np
 
 from ..field.sampling import bilinear
 
+ARROW_LENGTH = 0.8
+"""A quiver arrow's length in strides of cells: ``ARROW_LENGTH * stride * h`` [m]."""
+
 __all__ = ["bilinear", "fill_nan_nearest", "quiver"]
 
 
@@ -42,7 +45,7 @@ def quiver(descent: np.ndarray, free: np.ndarray, resolution: float, spacing: in
     h = resolution
     starts = np.stack([(ii + 0.5) * h, (jj + 0.5) * h], axis=1)
     u = d[jj, ii] / mag[jj, ii][:, None]
-    length = 0.8 * stride * h
+    length = ARROW_LENGTH * stride * h
     centre = starts
     return centre - 0.5 * length * u, centre + 0.5 * length * u, stride
 

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..sensing import BeliefDiff
+from .fieldviz import ARROW_LENGTH
 from .sensedrun import FieldFrame, SensedTrack
 
 MAX_HISTORY_BYTES = 1 << 20
@@ -58,7 +59,7 @@ def _predict(cells: np.ndarray, u: np.ndarray, length: np.ndarray, h: float) -> 
 
 
 def _lengths(counts: np.ndarray, strides: np.ndarray, h: float) -> np.ndarray:
-    return np.repeat(0.8 * strides.astype(np.float64) * h, counts)
+    return np.repeat(ARROW_LENGTH * strides.astype(np.float64) * h, counts)
 
 
 def _pack(track: SensedTrack, frames: list[FieldFrame], diffs: list) -> bytes:
@@ -119,9 +120,9 @@ def _frames(z, h: float) -> list[FieldFrame]:
     out = []
     for t, stride, a, b in zip(z["frame_t"], strides, ends - counts, ends, strict=True):
         unit = ints[a:b] / ARROW_SCALE
-        # tails and heads for drawing: the arrows' own length, 0.8 stride h (fieldviz.quiver)
+        # tails and heads for drawing: the arrows' own length (fieldviz.quiver)
         tails = unit[:, :2].astype(np.float32)
-        heads = (unit[:, :2] + 0.8 * int(stride) * h * unit[:, 2:]).astype(np.float32)
+        heads = (unit[:, :2] + ARROW_LENGTH * int(stride) * h * unit[:, 2:]).astype(np.float32)
         out.append(FieldFrame(float(t), tails, heads, int(stride), unit_e4=ints[a:b].copy()))
     return out
 

@@ -21,7 +21,7 @@ import viser
 
 from .. import colormaps as cm
 from .. import meshing
-from ..fieldviz import bilinear, fill_nan_nearest, quiver
+from ..fieldviz import ARROW_LENGTH, bilinear, fill_nan_nearest, quiver
 from .gui import LabPanel
 from .state import SceneState
 
@@ -175,7 +175,7 @@ class FieldLayers:
             return
         z = 0.004 * self.state.L
         pts = np.stack([np.column_stack([a, np.full(len(a), z)]), np.column_stack([b, np.full(len(b), z)])], axis=1)
-        length = 0.8 * stride * h
+        length = ARROW_LENGTH * stride * h
         self.arrows = self.server.scene.add_arrows(
             "/field/arrows", pts.astype(np.float32), np.full((len(a), 3), 250, np.uint8),
             shaft_radius=0.06 * length, head_radius=0.16 * length, head_length=0.35 * length,

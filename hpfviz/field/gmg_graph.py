@@ -36,29 +36,6 @@ GAMMA = 2  # cycles per coarse correction on the graph levels (2: a W-cycle)
 
 
 @jit
-def _gs(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, invd: FloatArray, x: FloatArray, b: FloatArray,
-        forward: bool) -> None:
-    """Gauss-Seidel sweep on ``off`` (the operator without its diagonal) in place."""
-    n = x.shape[0]
-    for t in range(n):
-        i = t if forward else n - 1 - t
-        s = b[i]
-        for p in range(indptr[i], indptr[i + 1]):
-            s -= off[p] * x[indices[p]]
-        x[i] = s * invd[i]
-
-
-@jit
-def _residual_full(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, diag: FloatArray, x: FloatArray,
-                   b: FloatArray, r: FloatArray) -> None:
-    for i in range(x.shape[0]):
-        s = b[i] - diag[i] * x[i]
-        for p in range(indptr[i], indptr[i + 1]):
-            s -= off[p] * x[indices[p]]
-        r[i] = s
-
-
-@jit
 def _aggregate(r: FloatArray, agg: IntArray, rc: FloatArray) -> None:
     """``rc[a]`` = sum of ``r`` over the unknowns of aggregate ``a`` (the restriction P^T r)."""
     rc[:] = 0.0
@@ -83,6 +60,8 @@ def _prolong(x: FloatArray, e: FloatArray, agg: IntArray, alpha: float) -> None:
 @jit
 def _gs_rows(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, invd: FloatArray, x: FloatArray,
              b: FloatArray, r0: int, r1: int, forward: bool) -> None:
+    """Gauss-Seidel sweep of rows ``r0:r1`` on ``off`` (the operator without its diagonal), in
+    place, forward or backward."""
     for t in range(r1 - r0):
         i = r0 + t if forward else r1 - 1 - t
         s = b[i]
@@ -94,6 +73,7 @@ def _gs_rows(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, invd: F
 @jit
 def _residual_rows(indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray, diag: FloatArray, x: FloatArray,
                    b: FloatArray, r: FloatArray, r0: int, r1: int) -> None:
+    """``r = b - A x`` on rows ``r0:r1``."""
     for i in range(r0, r1):
         s = b[i] - diag[i] * x[i]
         for p in range(indptr[i], indptr[i + 1]):
@@ -345,14 +325,14 @@ class GraphHierarchy:
         assert agg is not None  # every level above the last has its aggregates
         x.fill(0.0)
         for _ in range(self.nu):
-            _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, True)
+            _gs_rows(lv.indptr, lv.indices, lv.off, lv.invd, x, b, 0, len(x), True)
         rc = self._work[k + 1][1]
-        _residual_full(lv.indptr, lv.indices, lv.off, lv.diag, x, b, r)
+        _residual_rows(lv.indptr, lv.indices, lv.off, lv.diag, x, b, r, 0, len(x))
         _aggregate(r, agg, rc)
         e = self.cycle_reference(rc, k + 1)
         _prolong(x, e, agg, self.alpha)
         for _ in range(self.nu):
-            _gs(lv.indptr, lv.indices, lv.off, lv.invd, x, b, False)
+            _gs_rows(lv.indptr, lv.indices, lv.off, lv.invd, x, b, 0, len(x), False)
         return x
 
     def cycle_reference(self, b: FloatArray, k: int = 0) -> FloatArray:
@@ -364,7 +344,7 @@ class GraphHierarchy:
         acc, r = self._acc[k]
         acc[:] = e
         for _ in range(self.gamma - 1):
-            _residual_full(lv.indptr, lv.indices, lv.off, lv.diag, acc, b, r)
+            _residual_rows(lv.indptr, lv.indices, lv.off, lv.diag, acc, b, r, 0, len(acc))
             acc += self.solve_reference(r, k)
         return acc
 

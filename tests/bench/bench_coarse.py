@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -36,16 +35,9 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_sensing import machine, room  # noqa: E402
 
 CONFIGS = ("before", "compiled W", "after")
-
-
-def machine() -> str:
-    try:
-        load = "load avg {:.1f} {:.1f} {:.1f}".format(*os.getloadavg())
-    except OSError:
-        load = ""
-    return f"{platform.machine()} {os.cpu_count()} cores, python {platform.python_version()}; {load}"
 
 
 @contextmanager
@@ -72,6 +64,9 @@ def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
 
 def report(title: str, rows: dict[str, list[tuple[float, float]]], extra: dict[str, str] | None = None) -> None:
     print(title)
+    if not rows["before"]:  # e.g. a grid too small for graph levels
+        print("  (nothing measured)")
+        return
     base = np.median(np.asarray(rows["before"]), axis=0)
     for name, v in rows.items():
         wall, cpu = np.median(np.asarray(v), axis=0)
@@ -87,7 +82,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reps", type=int, default=200)
     args = ap.parse_args(argv)
 
-    from bench_sensing import room
 
     from hpfviz.field import gmg as G
     from hpfviz.field.engine import solve, warm_up

@@ -36,7 +36,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from ._types import BoolArray, Float32Array, FloatArray, IntArray, Progress
 from .gmg_fine import PackedFine, PackedLevel, pcg_packed
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
@@ -60,7 +60,7 @@ NU = 2  # pre- and post-smoothing sweeps (each a red + a black half sweep)
 # conductance is 0 unless both of its cells are unknown.
 
 
-@jit
+@jit_inline
 def _rb_row(vp: FloatArray, b: FloatArray, cx: Float32Array, cy: Float32Array, invd: Float32Array, j: int,
             color: int) -> None:
     nx = b.shape[1]

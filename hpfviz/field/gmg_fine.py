@@ -27,7 +27,7 @@ from typing import Any, NamedTuple, Protocol, TypeVar, overload
 import numpy as np
 import numpy.typing as npt
 
-from ._jit import jit, jit_reassoc
+from ._jit import jit, jit_inline, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
 from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
 from .pcg import CGOps, cg_iterate
@@ -94,7 +94,7 @@ def unpack(p: AnyFloatArray, out: AnyFloatArray) -> None:
 # Every kernel works on 1-D row views (``X[c, j]``): with them the compiler vectorises the
 # inner loops (a 3-D index, or a table lookup such as 1/diag[code], keeps them scalar: 5x slower).
 
-@jit
+@jit_inline
 def _row(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Array, bc: Float32Array, cc: ByteArray,
          dc: Float32Array, s: int) -> None:
     """Gauss-Seidel update of one packed row: ``xm, xd, xu`` the other colour's rows j, j-1, j+1."""
@@ -122,7 +122,7 @@ def sweep(X: Float32Array, B: Float32Array, code: ByteArray, D: Float32Array, fi
                  (j + c) & 1)
 
 
-@jit
+@jit_inline
 def _row_start(xc: Float32Array, bc: Float32Array, dc: Float32Array) -> None:
     """The first half sweep's row from a zero iterate: the neighbour terms are all 0."""
     for k in range(1, xc.shape[0] - 1):
@@ -364,7 +364,7 @@ def pcg_packed(
 # (sums of fine ones: small integers for eq. 1, held in bytes, which the sweeps read a quarter of;
 # float32 otherwise.  ``np.float32(c)`` converts either exactly, so both give the same arithmetic.)
 
-@jit
+@jit_inline
 def _row_g(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Array, bc: Float32Array,
            cl: Conductances, cr: Conductances, cdn: Conductances, cup: Conductances, dc: Float32Array,
            s: int) -> None:

@@ -30,7 +30,7 @@ def residual_row(row: Float32Array, xc: Float32Array, xm: Float32Array, xd: Floa
                       + np.float32((cd >> 2) & 1) * xd[k] + np.float32((cd >> 3) & 1) * xu[k])
 
 
-@jit
+@jit_inline
 def _store_row(acc: FloatArray, Bc: Float32Array, J: int) -> None:
     """Natural coarse row ``J`` (float64 block sums) -> its packed float32 slots."""
     for i in range(acc.shape[0]):

@@ -182,7 +182,11 @@ def _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, nx, ny, h
                 proj = wx * dx + wy * dy
                 if abs(wx * dy - wy * dx) <= clear_radius and 0.0 <= proj <= r - clear_radius:
                     bits |= _CLEAR
-            nt = _touch(c, bits, scratch, touched, nt)
+            # _touch written out: a compiled call taking arrays pays their reference counts, per cell crossed
+            if scratch[c] == 0:
+                touched[nt] = c
+                nt += 1
+            scratch[c] |= bits
         if kq >= 0:
             if not scratch[kq] & _HIT:
                 claim[kq] = k

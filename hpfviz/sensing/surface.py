@@ -1,5 +1,5 @@
 """What one scan says about the surfaces it hit: which returns are the outer wall, the surface
-normal at each obstacle return, and the probe point behind it.  Pure numpy, per scan.
+normal at each obstacle return, and the probe point behind it.  Per scan, in small compiled kernels.
 
 Normals come from the neighbouring returns of the same scan: the chord through both neighbours
 (or the segment to one) is the local tangent, and the normal is the perpendicular pointing away
@@ -17,7 +17,10 @@ runs just under a curved surface, too shallow to be a safe probe).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 #: Probe points lie this many cells behind the surface.
 PROBE_DEPTH = 0.5
@@ -28,10 +31,9 @@ HEAD_ON = 0.5
 
 def wall_distance(ox: float, oy: float, cs: np.ndarray, sn: np.ndarray, width: float, height: float) -> np.ndarray:
     """Distance [m] along each ray from ``(ox, oy)`` to the outer wall of ``[0, W] x [0, H]``."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(cs > 0, (width - ox) / cs, np.where(cs < 0, -ox / cs, np.inf))
-        ty = np.where(sn > 0, (height - oy) / sn, np.where(sn < 0, -oy / sn, np.inf))
-    return np.maximum(np.minimum(tx, ty), 0.0)
+    out = np.empty(len(cs))
+    _wall_distance(float(ox), float(oy), _f64(cs), _f64(sn), float(width), float(height), out)
+    return out
 
 
 def inward_normals(ends: np.ndarray, cs: np.ndarray, sn: np.ndarray, ranges: np.ndarray, obstacle: np.ndarray,
@@ -41,37 +43,89 @@ def inward_normals(ends: np.ndarray, cs: np.ndarray, sn: np.ndarray, ranges: np.
     out = np.arctan2(sn, cs)
     if n < 3:
         return out, np.zeros(n, dtype=np.bool_)
-    step = 2.0 * np.pi / n if full_circle else abs(float(np.arctan2(sn[1], cs[1]) - np.arctan2(sn[0], cs[0])))
-    near = np.maximum(2.0 * h, 3.0 * ranges * step)
-    far = np.maximum(10.0 * h, near)
-    prev, nxt = np.roll(np.arange(n), 1), np.roll(np.arange(n), -1)
-    gp = np.hypot(*(ends - ends[prev]).T)
-    gn = np.hypot(*(ends[nxt] - ends).T)
-    okp = obstacle & obstacle[prev] & (gp <= far)
-    okn = obstacle & obstacle[nxt] & (gn <= far)
-    if not full_circle:
-        okp[0] = okn[-1] = False
-    chord = ends[nxt] - ends[prev]
-    clen = np.hypot(*chord.T)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dev = np.abs(chord[:, 0] * (ends[:, 1] - ends[prev, 1]) - chord[:, 1] * (ends[:, 0] - ends[prev, 0])) / clen
-    both = okp & okn & (clen > 0) & (((gp <= near) & (gn <= near)) | (dev <= 0.25 * h))
-    tangent = np.where(both[:, None], chord, 0.0)
-    one_n = ~both & okn
-    one_p = ~both & ~one_n & okp
-    tangent[one_n] = (ends[nxt] - ends)[one_n]
-    tangent[one_p] = (ends - ends[prev])[one_p]
-    have = (both | one_n | one_p) & (np.hypot(*tangent.T) > 0)
-    tx, ty = -tangent[:, 1], tangent[:, 0]
-    flip = tx * cs + ty * sn < 0
-    tx, ty = np.where(flip, -tx, tx), np.where(flip, -ty, ty)
+    tx, ty, have = np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_)
+    _tangent_normals(_f64(ends).reshape(n, 2), _f64(cs), _f64(sn), _f64(ranges),
+                     np.ascontiguousarray(obstacle, dtype=np.bool_), bool(full_circle), _ray_step(cs, sn, full_circle),
+                     float(h), tx, ty, have)
+    # numpy's arctan2, not the compiled one: the two differ in the last bit on some machines
     return np.where(have, np.arctan2(ty, tx), out), have
 
 
 def probe_offsets(normal: np.ndarray, cs: np.ndarray, sn: np.ndarray, depth: float) -> tuple[np.ndarray, np.ndarray]:
     """Offsets ``(dx, dy)`` [m] from each return to its probe point, ``depth`` [m] behind the surface."""
-    nx, ny = np.cos(normal), np.sin(normal)
-    incidence = nx * cs + ny * sn
-    on_ray = incidence >= HEAD_ON
-    back = depth / np.maximum(incidence, HEAD_ON)
-    return np.where(on_ray, back * cs, depth * nx), np.where(on_ray, back * sn, depth * ny)
+    qdx, qdy = np.empty(len(normal)), np.empty(len(normal))
+    _probe_offsets(np.cos(normal), np.sin(normal), _f64(cs), _f64(sn), float(depth), qdx, qdy)
+    return qdx, qdy
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def _ray_step(cs: np.ndarray, sn: np.ndarray, full_circle: bool) -> float:
+    """The angle [rad] between neighbouring rays."""
+    n = len(cs)
+    return 2.0 * np.pi / n if full_circle else abs(float(np.arctan2(sn[1], cs[1]) - np.arctan2(sn[0], cs[0])))
+
+
+# The kernels below compute what the numpy expressions of their docstrings do, element by element in
+# the same order of operations (so with the same rounding); the transcendental functions whose
+# compiled and numpy versions can differ (arctan2) stay with numpy in the callers.
+
+@njit(cache=True)
+def _wall_distance(ox, oy, cs, sn, width, height, out):
+    """``out[k]``: the distance to the wall along ray ``k`` (:func:`wall_distance`)."""
+    for k in range(cs.shape[0]):
+        c, s = cs[k], sn[k]
+        tx = (width - ox) / c if c > 0 else (-ox / c if c < 0 else math.inf)
+        ty = (height - oy) / s if s > 0 else (-oy / s if s < 0 else math.inf)
+        out[k] = max(min(tx, ty), 0.0)
+
+
+@njit(cache=True)
+def _tangent_normals(ends, cs, sn, ranges, obstacle, full_circle, step, h, tx, ty, have):
+    """The inward perpendicular ``(tx, ty)`` of each return's tangent and whether it has one
+    (:func:`inward_normals`): the chord through both neighbours when both count, else the
+    segment to the one that does."""
+    n = ranges.shape[0]
+    quarter = 0.25 * h
+    for i in range(n):
+        p = i - 1 if i > 0 else n - 1
+        q = i + 1 if i < n - 1 else 0
+        near = max(2.0 * h, 3.0 * ranges[i] * step)
+        far = max(10.0 * h, near)
+        ex, ey = ends[i, 0], ends[i, 1]
+        gp = math.hypot(ex - ends[p, 0], ey - ends[p, 1])
+        gn = math.hypot(ends[q, 0] - ex, ends[q, 1] - ey)
+        okp = obstacle[i] and obstacle[p] and gp <= far and (full_circle or i > 0)
+        okn = obstacle[i] and obstacle[q] and gn <= far and (full_circle or i < n - 1)
+        cx, cy = ends[q, 0] - ends[p, 0], ends[q, 1] - ends[p, 1]
+        clen = math.hypot(cx, cy)
+        both = okp and okn and clen > 0
+        if both and not (gp <= near and gn <= near):
+            both = abs(cx * (ey - ends[p, 1]) - cy * (ex - ends[p, 0])) / clen <= quarter
+        if both:
+            ux, uy = cx, cy
+        elif okn:
+            ux, uy = ends[q, 0] - ex, ends[q, 1] - ey
+        elif okp:
+            ux, uy = ex - ends[p, 0], ey - ends[p, 1]
+        else:
+            ux, uy = 0.0, 0.0
+        have[i] = (both or okn or okp) and math.hypot(ux, uy) > 0
+        a, b = -uy, ux
+        if a * cs[i] + b * sn[i] < 0:
+            a, b = -a, -b
+        tx[i], ty[i] = a, b
+
+
+@njit(cache=True)
+def _probe_offsets(ncs, nsn, cs, sn, depth, qdx, qdy):
+    """The probe offsets of :func:`probe_offsets`, from the normals' cosines and sines."""
+    for k in range(cs.shape[0]):
+        incidence = ncs[k] * cs[k] + nsn[k] * sn[k]
+        if incidence >= HEAD_ON:
+            back = depth / incidence
+            qdx[k], qdy[k] = back * cs[k], back * sn[k]
+        else:
+            qdx[k], qdy[k] = depth * ncs[k], depth * nsn[k]

@@ -39,6 +39,7 @@ import numpy.typing as npt
 
 from ..control.base import Controller
 from ..errors import UserError
+from ..field._jit import jit
 from ..field.contracts import FaceFluxField, as_guidance_field
 from ..field.deferred import Deferred
 from ..field.engine import Field, solve, solve_field
@@ -96,6 +97,20 @@ def _solve_on(scenario: Any, grid: Grid, mask: BoolGrid, start: tuple[float, flo
                  regions=tuple(getattr(spec, "regions", ()) or ()))
 
 
+@jit
+def _sample_outside(rt: FloatArray, ih: float, touched: BoolGrid, x: float, y: float) -> tuple[float, float, bool]:
+    """``(gx, gy, False)``: :func:`~hpfviz.field.sampling.sample_rt` at (x, y) [m], when the cell it
+    reads there lies outside ``touched``; ``(0, 0, True)`` when it lies inside."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    fx, fy = x * ih, y * ih
+    fx = 0.0 if not fx > 0.0 else min(fx, float(nx))
+    fy = 0.0 if not fy > 0.0 else min(fy, float(ny))
+    if touched[min(int(fy), ny - 1), min(int(fx), nx - 1)]:
+        return 0.0, 0.0, True
+    gx, gy = sample_rt(rt, ih, x, y)
+    return gx, gy, False
+
+
 class DeferredGuidance(GridGuidance):
     """The guidance of a re-planned field whose flatness remedy is pending
     (:class:`hpfviz.field.deferred.Deferred`): the raw field's, until a point falls in a cell the
@@ -123,8 +138,8 @@ class DeferredGuidance(GridGuidance):
             p = points if isinstance(points, np.ndarray) and points.ndim == 2 else np.atleast_2d(points)
             if len(p) == 1 and not unit:  # the single-robot loop: 4 calls per step
                 x, y = float(p[0, 0]), float(p[0, 1])
-                if not self._cell_touched(x, y):
-                    gx, gy = sample_rt(self.d, self.ih, x, y)
+                gx, gy, inside = _sample_outside(self.d, self.ih, self.touched, x, y)
+                if not inside:
                     return np.array([[gx, gy]])
             if not any(self._cell_touched(float(x), float(y)) for x, y in np.asarray(p, dtype=float)[:, :2]):
                 return super().guidance(p, t=t, unit=unit)

@@ -169,7 +169,9 @@ class SensedStepper(Stepper):
         self.resolve_ms: list[float] = []
         self.diffs: list[BeliefDiff] = []
         self._scans = 1 if lidar is not None else 0  # the scan at t = 0 was cast when the first field was solved
+        self._next_scan = self._scan_time()
         self._replans_due = 1
+        self._grid = replanner.field.grid  # every re-plan solves on it (read once: it may run a pending remedy)
         self._names = tuple(ctx.model.state_names)
         super().__init__(ctx, record_every=record_every, on_step=on_step)
         if unreachable_at_start and not self.done:
@@ -181,8 +183,9 @@ class SensedStepper(Stepper):
         if self.world.movers:
             ctx.shapes = self.static_shapes + [m.shape_at(t + ctx.dt) for m in self.world.movers]
         if self.lidar is not None and self.belief is not None:
-            if t >= self._scans * self.lidar.period - 1e-9:
+            if t >= self._next_scan:
                 self._scans += 1
+                self._next_scan = self._scan_time()
                 scan = cast(self.lidar, self.pose(), self.world, self.rng, t)
                 diff = self.belief.update(scan)
                 if diff is not None:
@@ -194,9 +197,13 @@ class SensedStepper(Stepper):
             if t >= self._replans_due / self.replan_hz - 1e-9:
                 self._replans_due += 1
                 moved = [m.shape_at(t) for m in self.world.movers]
-                mask = self.static_mask | rasterize(moved, self.replanner.field.grid, inflate=self.inflate)
+                mask = self.static_mask | rasterize(moved, self._grid, inflate=self.inflate)
                 if self.replanner.changed(mask):
                     self._replan(mask)
+
+    def _scan_time(self) -> float:
+        """When the next scan is due [s] (a step starting this late casts it)."""
+        return self._scans * self.lidar.period - 1e-9 if self.lidar is not None else math.inf
 
     def pose(self) -> tuple[float, float, float]:
         """The robot's pose (x [m], y [m], heading [rad]) now."""

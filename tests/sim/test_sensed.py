@@ -291,7 +291,7 @@ def paper_room_sensed(n: int) -> Scenario:
     return Scenario.model_validate(d)
 
 
-@pytest.mark.parametrize("case", ["sensor-office", "paper-room-nadf", "layout"])
+@pytest.mark.parametrize("case", ["sensor-office", "paper-room-nadf", "layout", "moving-crowd"])
 def test_a_deferred_flatness_remedy_leaves_the_run_unchanged(monkeypatch, case):
     """Re-plans leave the remedy pending (hpfviz.field.deferred); the run must be the one with
     every re-plan remedied at once, bit for bit."""
@@ -302,6 +302,8 @@ def test_a_deferred_flatness_remedy_leaves_the_run_unchanged(monkeypatch, case):
         sc, ctrl, duration = load_scenario("sensor-office"), KIN, 40.0
     elif case == "paper-room-nadf":  # the robot reaches its goal: its re-plans are flat far away
         sc, ctrl, duration = paper_room_sensed(64), ("nadf", {"scaling": "unit"}), 60.0
+    elif case == "moving-crowd":  # full knowledge: the re-plan checks must not run the pending remedy
+        sc, ctrl, duration = load_scenario("moving-crowd"), ("nadf", {"scaling": "unit"}), 30.0
     else:
         sc, ctrl, duration = layout(11, 6), KIN, 20.0
     applied = []
@@ -321,4 +323,4 @@ def test_a_deferred_flatness_remedy_leaves_the_run_unchanged(monkeypatch, case):
     drop = ("resolve_ms_median", "resolve_ms_p95")
     same = [k for k in a.metrics if k not in drop]
     assert [a.metrics[k] for k in same] == [b.metrics[k] for k in same]
-    assert n_applied < a.metrics["replans"]  # most remedies were never needed
+    assert n_applied < a.metrics["replans"] // 2  # most remedies were never needed

@@ -19,7 +19,9 @@ collisions use at that time.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -111,7 +113,10 @@ class Mover:
             return (out[0], out[1])
         return self._along_route(t)
 
-    def _along_route(self, t: float) -> tuple[float, float]:
+    @cached_property
+    def _route(self) -> tuple[tuple[float, float], list[list[float]], list[float], list[float]]:
+        """A waypoint route: its anchor, its points (the anchor first, and last on a loop), the
+        segment lengths and their running sums [m]."""
         m = self.motion
         assert isinstance(m, WaypointMotion)
         a = np.asarray(anchor(self.shape))
@@ -120,16 +125,23 @@ class Mover:
             route = np.vstack([route, a[None, :]])
         seg = np.hypot(*np.diff(route, axis=0).T)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
-        total = float(cum[-1])
+        return (float(a[0]), float(a[1])), route.tolist(), seg.tolist(), cum.tolist()
+
+    def _along_route(self, t: float) -> tuple[float, float]:
+        m = self.motion
+        assert isinstance(m, WaypointMotion)
+        (ax, ay), route, seg, cum = self._route
+        total = cum[-1]
         if total <= 0.0:
-            p = route[-1]
+            px, py = route[-1]
         else:
             s = m.speed * t
             s = math.fmod(s, total) if m.loop else min(s, total)
-            k = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1))
+            k = min(max(bisect_right(cum, s) - 1, 0), len(seg) - 1)
             f = 0.0 if seg[k] == 0 else (s - cum[k]) / seg[k]
-            p = route[k] + f * (route[k + 1] - route[k])
-        return (float(p[0] - a[0]), float(p[1] - a[1]))
+            (x0, y0), (x1, y1) = route[k], route[k + 1]
+            px, py = x0 + f * (x1 - x0), y0 + f * (y1 - y0)
+        return (px - ax, py - ay)
 
     def shape_at(self, t: float) -> Shape:
         """The shape where it is at time ``t`` [s]."""

@@ -261,16 +261,23 @@ _NO_CELLS = _readonly(np.zeros((0, 0), dtype=np.bool_))
 
 def true_ranges(spec: LidarSpec, pose, world: WorldGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Noise-free ``(angles, ranges, kind)`` of a scan from ``pose`` (movers must already be placed)."""
+    angles, _, _, out_t, out_kind = _true_ranges(spec, pose, world)
+    return angles, out_t, out_kind
+
+
+def _true_ranges(spec: LidarSpec, pose, world: WorldGeometry):
+    """:func:`true_ranges` with the rays' cosines and sines: ``(angles, cos, sin, ranges, kind)``."""
     x, y, heading = (float(v) for v in pose)
     angles = spec.angles(heading)
     packed = world.packed.near(x, y, spec.range)
     cells = world.cells if world.cells is not None else _NO_CELLS
     out_t = np.empty(len(angles))
     out_kind = np.empty(len(angles), dtype=np.int8)
-    _cast(x, y, np.cos(angles), np.sin(angles), float(spec.range), float(world.width), float(world.height),
+    cs, sn = np.cos(angles), np.sin(angles)
+    _cast(x, y, cs, sn, float(spec.range), float(world.width), float(world.height),
           packed.rects, packed.circles, packed.edges, packed.edge_start, cells, float(world.cell_size or 1.0),
           out_t, out_kind)
-    return angles, out_t, out_kind
+    return angles, cs, sn, out_t, out_kind
 
 
 def cast(spec: LidarSpec, pose, world: WorldGeometry, rng: np.random.Generator | int | None = None,
@@ -280,7 +287,7 @@ def cast(spec: LidarSpec, pose, world: WorldGeometry, rng: np.random.Generator |
     ``rng``: a numpy Generator (or a seed) for the noise; required when ``spec.noise_std > 0``,
     so that two scans never share a noise draw by accident."""
     w = world.at(t)
-    angles, ranges, kind = true_ranges(spec, pose, w)
+    angles, cs, sn, ranges, kind = _true_ranges(spec, pose, w)
     hit = kind != MISS
     if spec.noise_std > 0:
         if rng is None:
@@ -289,7 +296,9 @@ def cast(spec: LidarSpec, pose, world: WorldGeometry, rng: np.random.Generator |
         noise = gen.normal(0.0, spec.noise_std, size=len(angles))
         ranges = np.where(hit, np.clip(ranges + noise, 0.0, spec.range), ranges)
     x, y = float(pose[0]), float(pose[1])
-    ends = np.column_stack([x + ranges * np.cos(angles), y + ranges * np.sin(angles)])
+    ends = np.empty((len(angles), 2))
+    ends[:, 0] = x + ranges * cs
+    ends[:, 1] = y + ranges * sn
     return Scan(origin=(x, y), heading=float(pose[2]), angles=_readonly(angles), ranges=_readonly(ranges),
                 hit=_readonly(hit), endpoints=_readonly(ends), kind=_readonly(kind), max_range=float(spec.range),
                 t=float(t))

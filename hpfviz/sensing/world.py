@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from ..field.geometry import Circle, Polygon, Rect, Shape
 from .motion import Mover
@@ -66,23 +67,45 @@ class Packed:
 
     def near(self, x: float, y: float, reach: float) -> Packed:
         """Only the shapes whose bounding box lies within ``reach`` [m] of ``(x, y)``."""
+        return Packed(*_near(self.rects, self.circles, self.edges, self.edge_start, self.poly_bounds,
+                             float(x), float(y), float(reach)))
 
-        def close(b):
-            dx = np.maximum(np.maximum(b[:, 0] - x, x - b[:, 2]), 0.0)
-            dy = np.maximum(np.maximum(b[:, 1] - y, y - b[:, 3]), 0.0)
-            return dx * dx + dy * dy <= reach * reach
 
-        cb = np.column_stack([self.circles[:, 0] - self.circles[:, 2], self.circles[:, 1] - self.circles[:, 2],
-                              self.circles[:, 0] + self.circles[:, 2], self.circles[:, 1] + self.circles[:, 2]])
-        keep_p = np.flatnonzero(close(self.poly_bounds))
-        if len(keep_p) == len(self.poly_bounds):
-            edges, starts, pb = self.edges, self.edge_start, self.poly_bounds
-        else:
-            parts = [self.edges[self.edge_start[k]:self.edge_start[k + 1]] for k in keep_p]
-            edges = np.vstack(parts) if parts else np.zeros((0, 4))
-            starts = np.concatenate([[0], np.cumsum([len(p) for p in parts])]).astype(np.int64)
-            pb = self.poly_bounds[keep_p]
-        return Packed(self.rects[close(self.rects)], self.circles[close(cb)], edges, starts, pb)
+@njit(cache=True)
+def _close(x0, y0, x1, y1, x, y, reach):
+    """The box ``[x0, x1] x [y0, y1]`` lies within ``reach`` of ``(x, y)``."""
+    dx = max(max(x0 - x, x - x1), 0.0)
+    dy = max(max(y0 - y, y - y1), 0.0)
+    return dx * dx + dy * dy <= reach * reach
+
+
+@njit(cache=True)
+def _near(rects, circles, edges, edge_start, poly_bounds, x, y, reach):
+    """The arrays of :meth:`Packed.near`: the shapes near ``(x, y)``, in their order."""
+    keep_r = np.zeros(rects.shape[0], dtype=np.bool_)
+    for k in range(rects.shape[0]):
+        keep_r[k] = _close(rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3], x, y, reach)
+    keep_c = np.zeros(circles.shape[0], dtype=np.bool_)
+    for k in range(circles.shape[0]):
+        cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2]
+        keep_c[k] = _close(cx - r, cy - r, cx + r, cy + r, x, y, reach)
+    keep_p = np.zeros(poly_bounds.shape[0], dtype=np.bool_)
+    n_edges = 0
+    for k in range(poly_bounds.shape[0]):
+        keep_p[k] = _close(poly_bounds[k, 0], poly_bounds[k, 1], poly_bounds[k, 2], poly_bounds[k, 3], x, y, reach)
+        if keep_p[k]:
+            n_edges += edge_start[k + 1] - edge_start[k]
+    out_e = np.empty((n_edges, 4))
+    starts = np.zeros(np.count_nonzero(keep_p) + 1, dtype=np.int64)
+    m = 0
+    for k in range(poly_bounds.shape[0]):
+        if keep_p[k]:
+            e0 = starts[m]
+            for e in range(edge_start[k], edge_start[k + 1]):
+                out_e[e0 + e - edge_start[k]] = edges[e]
+            starts[m + 1] = e0 + edge_start[k + 1] - edge_start[k]
+            m += 1
+    return rects[keep_r], circles[keep_c], out_e, starts, poly_bounds[keep_p]
 
 
 @dataclass(frozen=True, eq=False)

@@ -225,3 +225,32 @@ def test_grid_walk_is_the_exact_traversal(seed):
     for (iy, ix), t in zip(cells, tin, strict=True):
         q = o + min(t + 1e-9, t1) * d
         assert ix * h - 1e-9 <= q[0] <= (ix + 1) * h + 1e-9 and iy * h - 1e-9 <= q[1] <= (iy + 1) * h + 1e-9
+
+
+def test_packed_near_keeps_exactly_the_shapes_whose_box_is_within_reach():
+    from hpfviz.sensing.world import Packed
+
+    rng = np.random.default_rng(4)
+    shapes = []
+    for k in range(40):
+        x, y = rng.uniform(0, 10, 2)
+        if k % 3 == 0:
+            shapes.append(Rect(x, y, *rng.uniform(0.1, 1.0, 2)))
+        elif k % 3 == 1:
+            shapes.append(Circle(x, y, rng.uniform(0.1, 1.0)))
+        else:
+            shapes.append(Polygon(((x, y), (x + rng.uniform(0.2, 1), y), (x, y + rng.uniform(0.2, 1)))))
+    packed = Packed.of(shapes)
+    for _ in range(50):
+        px, py, reach = *rng.uniform(-1, 11, 2), float(rng.uniform(0, 4))
+        near = packed.near(px, py, reach)
+
+        keep = [s for s in shapes if _box_gap(s.bounds, px, py) <= reach * (1 + 1e-12)]
+        want = Packed.of(keep)
+        for f in ("rects", "circles", "edges", "edge_start", "poly_bounds"):
+            np.testing.assert_allclose(getattr(near, f), getattr(want, f), rtol=0, atol=1e-12)
+
+
+def _box_gap(bounds, px, py):
+    x0, y0, x1, y1 = (float(v) for v in bounds)
+    return math.hypot(max(x0 - px, px - x1, 0.0), max(y0 - py, py - y1, 0.0))

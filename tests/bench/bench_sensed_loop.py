@@ -47,11 +47,16 @@ def scans_bench(n: int, duration: float, repeat: int) -> None:
     ctrl = ("nadf", {"scaling": "unit"})
     scans = []
     real = belief_mod.Belief.update
-    belief_mod.Belief.update = lambda self, scan: scans.append(scan) or real(self, scan)  # type: ignore[method-assign]
+
+    def keep(self, scan):
+        scans.append(scan)
+        return real(self, scan)
+
+    belief_mod.Belief.update = keep
     try:
         sensed = simulate(sc, *ctrl, duration=duration, engine="python")
     finally:
-        belief_mod.Belief.update = real  # type: ignore[method-assign]
+        belief_mod.Belief.update = real
     spec, world, grid = sc.sensor.to_spec(), world_of(sc), sc.grid()
     assert world is not None
     inflate = float(sc.field.inflate)
@@ -140,8 +145,8 @@ def movers_bench(repeat: int) -> None:
                 acc[key] += time.process_time() - c
         return inner
 
-    sensed.SensedStepper.before_step = wrap(before, "before")  # type: ignore[method-assign]
-    sensed.SensedStepper._replan = wrap(replan, "replan")  # type: ignore[method-assign]
+    sensed.SensedStepper.before_step = wrap(before, "before")
+    sensed.SensedStepper._replan = wrap(replan, "replan")
     rows = []
     try:
         for _ in range(repeat):
@@ -151,7 +156,7 @@ def movers_bench(repeat: int) -> None:
             own = acc["before"] - acc["replan"]
             rows.append((own / sim_s, (cpu - acc["before"]) / sim_s, acc["replan"] / sim_s))
     finally:
-        sensed.SensedStepper.before_step, sensed.SensedStepper._replan = before, replan  # type: ignore[method-assign]
+        sensed.SensedStepper.before_step, sensed.SensedStepper._replan = before, replan
     own, rest, rep = np.median(np.asarray(rows), axis=0)
     print(f"moving-crowd ({r.status} at {sim_s:.2f} s, {r.metrics['replans']} re-plans), cpu per simulated second, "
           f"median of {repeat}: before_step outside re-plans {1e3 * own:.2f} ms, re-plans {1e3 * rep:.2f} ms, "

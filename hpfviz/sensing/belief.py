@@ -69,7 +69,7 @@ CLEAR_AFTER = 2
 #: How close [cells] a ray must pass a probe point to pass through it.
 CLEAR_RADIUS = 0.25
 
-_CROSSED, _HIT, _CLEAR, _DIRTY, _CENTRE = 1, 2, 4, 8, 16
+_CROSSED, _HIT, _CLEAR, _DIRTY, _CENTRE, _SEEN_NOW = 1, 2, 4, 8, 16, 32
 
 #: A return whose probe point lies on its ray (a return within 60 deg of head-on) and within
 #: PROBE_CENTRE cells of its probe cell's centre makes its record block that cell as well: the
@@ -238,13 +238,17 @@ def _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, nx, ny, h
                 rpc[s] = False
                 free[meta[1]] = s
                 meta[1] += 1
-        if b & _CROSSED:
+        if b & _CROSSED and not seen[c]:
             seen[c] = True
-    # 3. the visible state of every cell touched
+            scratch[c] |= _SEEN_NOW
+    # 3. the visible state of every cell touched whose cover or seen changed (any other keeps its state)
     nc = 0
     for i in range(nt):
         c = touched[i]
+        b = scratch[c]
         scratch[c] = 0
+        if not b & (_DIRTY | _SEEN_NOW):
+            continue
         new = OCCUPIED if cover[c] > 0 else (FREE if seen[c] else UNKNOWN)
         if new != state[c]:
             state[c] = new

@@ -69,7 +69,10 @@ CLEAR_AFTER = 2
 #: How close [cells] a ray must pass a probe point to pass through it.
 CLEAR_RADIUS = 0.25
 
+# a cell's flags: what this update found (cleared after it), and two that persist between updates
 _CROSSED, _HIT, _CLEAR, _DIRTY, _CENTRE, _SEEN_NOW = 1, 2, 4, 8, 16, 32
+_THIS_UPDATE = 63
+_SEEN, _RECORD = 64, 128  # a ray crossed it; the probe point of a remembered hit lies in it
 
 #: A return whose probe point lies on its ray (a return within 60 deg of head-on) and within
 #: PROBE_CENTRE cells of its probe cell's centre makes its record block that cell as well: the
@@ -95,16 +98,16 @@ class BeliefDiff:
 
 
 @njit(cache=True)
-def _touch(c, bits, scratch, touched, nt):
-    if scratch[c] == 0:
+def _touch(c, bits, flags, touched, nt):
+    if not flags[c] & _THIS_UPDATE:
         touched[nt] = c
         nt += 1
-    scratch[c] |= bits
+    flags[c] |= bits
     return nt
 
 
 @njit(cache=True)
-def _cover(rec, sign, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, scratch, touched, nt):
+def _cover(rec, sign, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, flags, touched, nt):
     """Add (``sign`` = 1) or remove (-1) the cells remembered hit ``rec`` blocks, each once."""
     px, py = rp[rec, 0], rp[rec, 1]
     nxv, nyv, has_n = rq[rec, 2], rq[rec, 3], rn[rec]
@@ -132,7 +135,7 @@ def _cover(rec, sign, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, scratch, 
                     inside = c == rhc[rec]
             if inside or c == pc:
                 cover[c] += sign
-                nt = _touch(c, _DIRTY, scratch, touched, nt)
+                nt = _touch(c, _DIRTY, flags, touched, nt)
     return nt
 
 
@@ -153,7 +156,7 @@ def _off_centre(x, y, c, nx, h):
 
 @njit(cache=True)
 def _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, nx, ny, h, inflate, clear_radius,
-            clear_after, state, seen, slot, cover, scratch, claim, touched, rp, rq, rn, rhc, rpc, rmiss, free, meta,
+            clear_after, state, flags, slot, cover, claim, touched, rp, rq, rn, rhc, rpc, rmiss, free, meta,
             buf_c, buf_t, out_idx, out_val):
     eps = EPS * h
     nt = 0
@@ -176,21 +179,22 @@ def _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, nx, ny, h
             if c == hc:
                 continue
             bits = _CROSSED
-            s = slot[c]
-            if s >= 0:
+            f = flags[c]
+            if f & _RECORD:
+                s = slot[c]
                 wx, wy = rq[s, 0] - ox, rq[s, 1] - oy
                 proj = wx * dx + wy * dy
                 if abs(wx * dy - wy * dx) <= clear_radius and 0.0 <= proj <= r - clear_radius:
                     bits |= _CLEAR
             # _touch written out: a compiled call taking arrays pays their reference counts, per cell crossed
-            if scratch[c] == 0:
+            if not f & _THIS_UPDATE:
                 touched[nt] = c
                 nt += 1
-            scratch[c] |= bits
+            flags[c] = f | bits
         if kq >= 0:
-            if not scratch[kq] & _HIT:
+            if not flags[kq] & _HIT:
                 claim[kq] = k
-            nt = _touch(kq, _HIT, scratch, touched, nt)
+            nt = _touch(kq, _HIT, flags, touched, nt)
             along = abs(qdx[k] * dy - qdy[k] * dx) <= 1e-9 * h  # probe point on the ray: a trusted depth
             # the probe point lies up to PROBE_DEPTH / HEAD_ON cells beyond the return along an oblique
             # ray: beyond the first-layer regime the cell's centre must lie within the margin of the
@@ -198,20 +202,20 @@ def _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, nx, ny, h
             if (along and _off_centre(ox + r * dx + qdx[k], oy + r * dy + qdy[k], kq, nx, h) <= PROBE_CENTRE * h
                     and (inflate < _HALF_DIAGONAL * h
                          or _off_centre(ox + r * dx, oy + r * dy, kq, nx, h) <= inflate * (1.0 - 1e-9))):
-                scratch[kq] |= _CENTRE
+                flags[kq] |= _CENTRE
     # 2. remembered hits: a probe cell hit gains one (or keeps its own); one passed through often enough loses it
     n0 = nt
     for i in range(n0):
         c = touched[i]
-        b = scratch[c]
-        s = slot[c]
+        b = flags[c]
+        s = slot[c] if b & _RECORD else -1
         if b & _HIT:
             if s >= 0:
                 rmiss[s] = 0
                 if b & _CENTRE and not rpc[s]:  # the record now blocks its probe cell too (counted once)
-                    nt = _cover(s, -1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, scratch, touched, nt)
+                    nt = _cover(s, -1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, flags, touched, nt)
                     rpc[s] = True
-                    nt = _cover(s, 1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, scratch, touched, nt)
+                    nt = _cover(s, 1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, flags, touched, nt)
             else:
                 if meta[1] > 0:
                     meta[1] -= 1
@@ -229,27 +233,28 @@ def _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, nx, ny, h
                 rmiss[s] = 0
                 rpc[s] = (b & _CENTRE) != 0
                 slot[c] = s
-                nt = _cover(s, 1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, scratch, touched, nt)
+                flags[c] |= _RECORD
+                nt = _cover(s, 1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, flags, touched, nt)
         elif b & _CLEAR and s >= 0:
             rmiss[s] += 1
             if rmiss[s] >= clear_after:
-                nt = _cover(s, -1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, scratch, touched, nt)
+                nt = _cover(s, -1, nx, ny, h, inflate, rp, rq, rn, rhc, rpc, cover, flags, touched, nt)
                 slot[c] = -1
+                flags[c] &= ~_RECORD
                 rpc[s] = False
                 free[meta[1]] = s
                 meta[1] += 1
-        if b & _CROSSED and not seen[c]:
-            seen[c] = True
-            scratch[c] |= _SEEN_NOW
+        if b & _CROSSED and not b & _SEEN:
+            flags[c] |= _SEEN | _SEEN_NOW
     # 3. the visible state of every cell touched whose cover or seen changed (any other keeps its state)
     nc = 0
     for i in range(nt):
         c = touched[i]
-        b = scratch[c]
-        scratch[c] = 0
+        b = flags[c]
+        flags[c] = b & (_SEEN | _RECORD)
         if not b & (_DIRTY | _SEEN_NOW):
             continue
-        new = OCCUPIED if cover[c] > 0 else (FREE if seen[c] else UNKNOWN)
+        new = OCCUPIED if cover[c] > 0 else (FREE if b & _SEEN else UNKNOWN)
         if new != state[c]:
             state[c] = new
             out_idx[nc] = c
@@ -284,10 +289,9 @@ class Belief:
         self.clear_after = int(clear_after)
         n = grid.nx * grid.ny
         self._state = np.zeros(n, dtype=np.uint8)  # what is shown and solved on
-        self._seen = np.zeros(n, dtype=np.bool_)  # a ray crossed it
+        self._flags = np.zeros(n, dtype=np.uint8)  # _SEEN, _RECORD; the bits of an update while it runs
         self._slot = np.full(n, -1, dtype=np.int32)  # the remembered hit whose probe point lies in it
         self._cover = np.zeros(n, dtype=np.int32)  # remembered hits blocking it
-        self._scratch = np.zeros(n, dtype=np.uint8)
         self._claim = np.zeros(n, dtype=np.int32)
         self._touched = np.empty(n, dtype=np.int32)
         self._out_idx = np.empty(n, dtype=np.int32)
@@ -370,8 +374,8 @@ class Belief:
         normal, has_n = inward_normals(ends, cs, sn, ranges, obstacle, scan.full_circle, g.resolution)
         qdx, qdy = probe_offsets(normal, cs, sn, PROBE_DEPTH * g.resolution)
         n = _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, g.nx, g.ny, float(g.resolution),
-                    self.inflate, self.clear_radius, self.clear_after, self._state, self._seen, self._slot,
-                    self._cover, self._scratch, self._claim, self._touched, self._rp, self._rq, self._rn,
+                    self.inflate, self.clear_radius, self.clear_after, self._state, self._flags, self._slot,
+                    self._cover, self._claim, self._touched, self._rp, self._rq, self._rn,
                     self._rhc, self._rpc, self._rmiss, self._free, self._meta, self._buf_c, self._buf_t,
                     self._out_idx, self._out_val)
         if n == 0:

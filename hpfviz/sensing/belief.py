@@ -52,7 +52,7 @@ from numba import njit
 from ..field.grid import Grid
 from .lidar import LidarSpec, Scan
 from .raygrid import EPS, grid_walk
-from .surface import PROBE_DEPTH, inward_normals, probe_offsets, wall_distance
+from .surface import PROBE_DEPTH, scan_returns
 
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 
@@ -366,13 +366,14 @@ class Belief:
         if self._meta[0] + len(scan.ranges) > len(self._rp) < self._state.size:
             self._grow(2 * (self._meta[0] + len(scan.ranges)))
         ox, oy = (float(v) for v in scan.origin)
-        cs, sn = np.cos(scan.angles), np.sin(scan.angles)
-        ranges = np.asarray(scan.ranges, dtype=float)
-        walls = wall_distance(ox, oy, cs, sn, *self.world_size)
-        obstacle = np.asarray(scan.hit, dtype=np.bool_) & (ranges < walls - self.wall_tolerance)
-        ends = np.asarray(scan.endpoints, dtype=float)
-        normal, has_n = inward_normals(ends, cs, sn, ranges, obstacle, scan.full_circle, g.resolution)
-        qdx, qdy = probe_offsets(normal, cs, sn, PROBE_DEPTH * g.resolution)
+        angles = np.asarray(scan.angles, dtype=float)
+        cs, sn = np.cos(angles), np.sin(angles)
+        ranges = np.ascontiguousarray(scan.ranges, dtype=float)
+        n_rays = len(ranges)
+        obstacle, normal, has_n, qdx, qdy = scan_returns(
+            ox, oy, cs, sn, ranges, np.ascontiguousarray(scan.hit, dtype=np.bool_),
+            np.ascontiguousarray(scan.endpoints, dtype=float).reshape(n_rays, 2), scan.full_circle, g.resolution,
+            *self.world_size, self.wall_tolerance, PROBE_DEPTH * g.resolution)
         n = _update(ox, oy, cs, sn, ranges, obstacle, normal, has_n, qdx, qdy, g.nx, g.ny, float(g.resolution),
                     self.inflate, self.clear_radius, self.clear_after, self._state, self._flags, self._slot,
                     self._cover, self._claim, self._touched, self._rp, self._rq, self._rn,

@@ -58,6 +58,27 @@ def probe_offsets(normal: np.ndarray, cs: np.ndarray, sn: np.ndarray, depth: flo
     return qdx, qdy
 
 
+def scan_returns(ox: float, oy: float, cs: np.ndarray, sn: np.ndarray, ranges: np.ndarray, hit: np.ndarray,
+                 ends: np.ndarray, full_circle: bool, h: float, width: float, height: float, wall_tolerance: float,
+                 depth: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What the belief reads of one scan, ``(obstacle, normal, has_normal, qdx, qdy)`` per ray: the
+    returns short of the wall by more than ``wall_tolerance`` [m] (:func:`wall_distance`), their
+    :func:`inward_normals` and the :func:`probe_offsets` ``depth`` [m] behind them; the arrays
+    float64 and contiguous."""
+    n = len(ranges)
+    obstacle, have = np.empty(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+    tx, ty = np.empty(n), np.empty(n)
+    step = _ray_step(cs, sn, full_circle) if n >= 3 else 0.0
+    _returns(float(ox), float(oy), cs, sn, ranges, hit, ends, bool(full_circle), step, float(h), float(width),
+             float(height), float(wall_tolerance), obstacle, tx, ty, have)
+    normal = np.arctan2(sn, cs)
+    if n >= 3:
+        normal = np.where(have, np.arctan2(ty, tx), normal)
+    qdx, qdy = np.empty(n), np.empty(n)
+    _probe_offsets(np.cos(normal), np.sin(normal), cs, sn, float(depth), qdx, qdy)
+    return obstacle, normal, have, qdx, qdy
+
+
 def _f64(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=float)
 
@@ -80,6 +101,16 @@ def _wall_distance(ox, oy, cs, sn, width, height, out):
         tx = (width - ox) / c if c > 0 else (-ox / c if c < 0 else math.inf)
         ty = (height - oy) / s if s > 0 else (-oy / s if s < 0 else math.inf)
         out[k] = max(min(tx, ty), 0.0)
+
+
+@njit(cache=True)
+def _returns(ox, oy, cs, sn, ranges, hit, ends, full_circle, step, h, width, height, tol, obstacle, tx, ty, have):
+    """The obstacle returns of :func:`scan_returns` and, from three rays on, their tangent normals."""
+    _wall_distance(ox, oy, cs, sn, width, height, tx)
+    for k in range(ranges.shape[0]):
+        obstacle[k] = hit[k] and ranges[k] < tx[k] - tol
+    if ranges.shape[0] >= 3:
+        _tangent_normals(ends, cs, sn, ranges, obstacle, full_circle, step, h, tx, ty, have)
 
 
 @njit(cache=True)

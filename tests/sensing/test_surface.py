@@ -1,6 +1,6 @@
-"""The compiled surface kernels (wall distance, inward normals, probe offsets) against the same
-rules written as numpy array expressions, bit for bit, on random scans of random layouts; and
-the normals against the geometry of a flat face."""
+"""The compiled surface kernels (wall distance, inward normals, probe offsets, and all three at
+once as the belief reads them) against the same rules written as numpy array expressions, bit
+for bit, on random scans of random layouts; and the normals against the geometry of a flat face."""
 
 import math
 
@@ -9,7 +9,7 @@ import pytest
 
 from hpfviz.field.geometry import Circle, Polygon, Rect
 from hpfviz.sensing import LidarSpec, WorldGeometry, cast
-from hpfviz.sensing.surface import HEAD_ON, inward_normals, probe_offsets, wall_distance
+from hpfviz.sensing.surface import HEAD_ON, inward_normals, probe_offsets, scan_returns, wall_distance
 
 H = 0.05
 W = 3.2
@@ -105,6 +105,10 @@ def test_kernels_equal_the_array_rules_bit_for_bit(seed):
         for a, b in zip(probe_offsets(normal, cs, sn, 0.5 * H), probe_offsets_np(normal, cs, sn, 0.5 * H), strict=True):
             assert np.array_equal(bits(a), bits(b))
         compared += int(have.sum())
+        qdx_np, qdy_np = probe_offsets_np(normal_np, cs, sn, 0.5 * H)
+        got = scan_returns(ox, oy, cs, sn, s.ranges, s.hit, s.endpoints, s.full_circle, H, W, W, 1e-9, 0.5 * H)
+        for a, b in zip(got, (obstacle, normal_np, have_np, qdx_np, qdy_np), strict=True):
+            assert np.array_equal(bits(a), bits(b))
     assert compared > 0  # some returns had normals
 
 

@@ -102,7 +102,7 @@ class Mover:
             vx, vy = float(m.velocity[0]), float(m.velocity[1])
             if not m.bounce:
                 return (vx * t, vy * t)
-            x0, y0, x1, y1 = (float(v) for v in self.shape.bounds)
+            x0, y0, x1, y1 = self._box
             out = []
             for lo, hi, v, extent in ((x0, x1, vx, self.width), (y0, y1, vy, self.height)):
                 span = extent - (hi - lo)  # room the box has along this axis
@@ -112,6 +112,12 @@ class Mover:
                     out.append(_fold(lo + v * t, span) - lo)
             return (out[0], out[1])
         return self._along_route(t)
+
+    @cached_property
+    def _box(self) -> tuple[float, float, float, float]:
+        """The shape's bounding box as drawn, ``(x0, y0, x1, y1)`` [m]."""
+        x0, y0, x1, y1 = (float(v) for v in self.shape.bounds)
+        return x0, y0, x1, y1
 
     @cached_property
     def _route(self) -> tuple[tuple[float, float], list[list[float]], list[float], list[float]]:

@@ -313,6 +313,7 @@ def _solve(
     goal_point: bool = False,
     hierarchy: HierarchyCache | None = None,
     remedy_cache: RemedyCache | None = None,
+    domain: BoolArray | None = None,
 ) -> Field:
     """Solve the HPF of a layout.
 
@@ -333,7 +334,9 @@ def _solve(
     ``hierarchy`` (gmg, no regions) keeps the multigrid from one solve to the next
     (:class:`~hpfviz.field.gmg.HierarchyCache`: the re-planner's masks change a few cells at a time);
     ``remedy_cache`` keeps the flatness remedy's LU factors of small nested sub-problems from one
-    solve to the next (:class:`~hpfviz.field.flatness.RemedyCache`).
+    solve to the next (:class:`~hpfviz.field.flatness.RemedyCache`); ``domain`` (no regions) the
+    free cells 4-connected to the goal disk when the caller has flooded them already
+    (:func:`~hpfviz.field.problem.build_problem`).
     """
     t0 = time.perf_counter()
     h = grid.resolution
@@ -347,7 +350,7 @@ def _solve(
         )
     else:
         prob, s_cells, g_cells = build_problem(blocked, grid, start, goal, bc=bc, terminal_radius=r,
-                                               start_stencil=start_outflow)
+                                               start_stencil=start_outflow, domain=domain)
         V, info = solve_problem(prob, method="direct_reuse" if method == "direct" else method, tol=tol, warm=warm,
                                 progress=progress, hierarchy=hierarchy)
     if flatness not in ("relative", "none"):

@@ -17,7 +17,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ._types import FloatArray, IntArray, Progress
+from ._jit import jit
+from ._types import BoolArray, FloatArray, IntArray, Progress
 from .gmg import HierarchyCache, solve_gmg_problem
 from .problem import Problem
 from .solvers import SolveInfo, TerminalSolver, rel_residual, solve_linear
@@ -31,6 +32,37 @@ class WarmStart(Protocol):
     def potential(self) -> FloatArray: ...
     @property
     def _cache(self) -> dict[str, Any]: ...
+
+
+@jit
+def _unknown_values(V: FloatArray, domain: BoolArray, fixed: BoolArray, out: FloatArray) -> bool:
+    """``out`` = ``V`` on the unknown cells (``domain`` off ``fixed``) where it is finite, 0 elsewhere;
+    whether some unknown cell's ``V`` is not finite."""
+    missing = False
+    for j in range(V.shape[0]):
+        for i in range(V.shape[1]):
+            v = V[j, i]
+            if domain[j, i] and not fixed[j, i]:
+                if np.isfinite(v):
+                    out[j, i] = v
+                else:
+                    out[j, i] = 0.0
+                    missing = True
+            else:
+                out[j, i] = 0.0
+    return missing
+
+
+def _warm_guess(V: FloatArray, prob: Problem, fill: float | None) -> FloatArray:
+    """The multigrid's initial guess on the grid from a previous potential ``V``: ``V`` on the
+    unknown cells, where it is not finite ``fill`` (default the mean of its finite values), 0 off
+    the unknowns (which the multigrid does not read)."""
+    xg = np.empty(V.shape)
+    if _unknown_values(np.ascontiguousarray(V, dtype=float), np.ascontiguousarray(prob.domain),
+                       np.ascontiguousarray(prob.fixed), xg):
+        f = float(np.nanmean(V)) if fill is None else fill
+        xg = np.where(prob.unknown & ~np.isfinite(V), f, xg)
+    return xg
 
 
 def _initial_guess(prob: Problem, idx: IntArray, warm: WarmStart | None, bc: str) -> FloatArray | None:
@@ -61,8 +93,7 @@ def solve_problem(
             xg = np.zeros(prob.domain.shape)
             xg[prob.index() >= 0] = x0
         elif warm is not None and warm.potential.shape == prob.domain.shape:
-            xg = np.where(np.isfinite(warm.potential), warm.potential,
-                          1.0 if prob.wall_c else float(np.nanmean(warm.potential)))
+            xg = _warm_guess(warm.potential, prob, 1.0 if prob.wall_c else None)
         V, extra = solve_gmg_problem(prob, xg, tol=tol, progress=progress, cache=hierarchy)
         return V, SolveInfo(
             method="gmg", iterations=extra["iterations"], residual=extra["residual"],

@@ -1,8 +1,8 @@
 """Boundary settings -> a sparse linear system (cell-centred 5-point finite volumes).
 
-numpy/scipy (and one compiled pass for the grid form).  The unknowns are the *domain* cells
-(free cells 4-connected to the goal) that are not held at a fixed value.  Every face between
-two domain cells carries a
+numpy/scipy and compiled passes (the flood fill of the domain, the unit faces, the grid form).
+The unknowns are the *domain* cells (free cells 4-connected to the goal) that are not held at
+a fixed value.  Every face between two domain cells carries a
 conductance ``c`` (1 for the isotropic Laplacian, eq. 1; direction dependent for NAHPF,
 :mod:`hpfviz.field.nahpf`).  A face between a domain cell and a blocked cell or the outside
 of the world is
@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
-from scipy import ndimage
 
 from ._jit import jit
 from ._types import BoolArray, FloatArray, IntArray, PointLike
@@ -34,12 +33,71 @@ WALL_VALUE = 1.0
 """Dirichlet value of blocked cells and of the outside of the world (Connolly)."""
 
 
+@jit
+def _flood(free: BoolArray, seeds: BoolArray, out: BoolArray) -> None:
+    """Mark in ``out`` (all False on entry) the cells of ``free`` 4-connected to a free seed: a
+    scanline fill (each popped cell fills its whole free run of the row, which pushes one cell
+    per free run it touches in the rows above and below)."""
+    ny, nx = free.shape
+    # a filled run pushes at most one cell per run of each neighbouring row segment it spans,
+    # and the runs of one row are disjoint: at most 2 ny nx pushes beyond the seeds
+    stack = np.empty(3 * ny * nx, dtype=np.int32)
+    top = 0
+    for j in range(ny):
+        for i in range(nx):
+            if seeds[j, i] and free[j, i]:
+                stack[top] = j * nx + i
+                top += 1
+    while top > 0:
+        top -= 1
+        j, i = stack[top] // nx, stack[top] % nx
+        if out[j, i]:
+            continue
+        lo = i
+        while lo > 0 and free[j, lo - 1] and not out[j, lo - 1]:
+            lo -= 1
+        hi = i
+        while hi < nx - 1 and free[j, hi + 1] and not out[j, hi + 1]:
+            hi += 1
+        for k in range(lo, hi + 1):
+            out[j, k] = True
+        for jn in (j - 1, j + 1):
+            if jn < 0 or jn >= ny:
+                continue
+            k = lo
+            while k <= hi:
+                if free[jn, k] and not out[jn, k]:
+                    stack[top] = jn * nx + k
+                    top += 1
+                    while k <= hi and free[jn, k] and not out[jn, k]:
+                        k += 1
+                else:
+                    k += 1
+
+
 def reachable(free: BoolArray, seeds: BoolArray) -> BoolArray:
-    """Cells of ``free (ny, nx)`` 4-connected to any cell of ``seeds (ny, nx)`` (bool)."""
-    labels, _ = ndimage.label(free)
-    ids = np.unique(labels[seeds & free])
-    ids = ids[ids > 0]
-    return np.isin(labels, ids) if ids.size else np.zeros_like(free)
+    """Cells of ``free (ny, nx)`` 4-connected to any cell of ``seeds (ny, nx)`` (bool): one
+    compiled flood fill from the free seeds (the union of the 4-connected components of ``free``
+    that hold a seed)."""
+    free = np.ascontiguousarray(free, dtype=np.bool_)
+    out = np.zeros(free.shape, dtype=np.bool_)
+    _flood(free, np.ascontiguousarray(seeds, dtype=np.bool_), out)
+    return out
+
+
+@jit
+def _unit_faces(domain: BoolArray, cx: FloatArray, cy: FloatArray) -> None:
+    """``cx``, ``cy`` (zeroed) = 1 on the faces between two ``domain`` cells: the float form of
+    :func:`interior_faces` in one pass."""
+    ny, nx = domain.shape
+    for j in range(ny):
+        for i in range(1, nx):
+            if domain[j, i] and domain[j, i - 1]:
+                cx[j, i] = 1.0
+    for j in range(1, ny):
+        for i in range(nx):
+            if domain[j, i] and domain[j - 1, i]:
+                cy[j, i] = 1.0
 
 
 def interior_faces(domain: BoolArray) -> tuple[BoolArray, BoolArray]:
@@ -225,6 +283,7 @@ def build_problem(
     terminal_radius: float | None = None,
     conductance: tuple[FloatArray, FloatArray] | None = None,
     start_stencil: bool = False,
+    domain: BoolArray | None = None,
 ) -> tuple[Problem, BoolArray, BoolArray]:
     """The HPF problem of a layout: ``(Problem, start_cells, goal_cells)``.
 
@@ -232,6 +291,9 @@ def build_problem(
     Dirichlet: V = 0 on the goal disk, blocked cells and the outside at V = 1 (the start is
     not held).  ``conductance`` optionally overrides the unit face conductances (NAHPF).
     ``start_stencil`` adds the start point's bilinear stencil to the start set (:func:`terminal_sets`).
+    ``domain``: the free cells 4-connected to the goal disk, ``reachable(~blocked, goal_cells)``,
+    when the caller has flooded them already (:meth:`hpfviz.field.replan.Replanner.resolve`); not
+    checked, and the problem keeps this very array.
     """
     from ..errors import UserError
 
@@ -243,7 +305,8 @@ def build_problem(
     s, g = terminal_sets(grid, blocked, start, goal, terminal_radius, start_stencil)
     if not g.any():
         raise UserError(f"goal {list(goal)} falls in a blocked grid cell")
-    domain = reachable(~blocked, g)
+    if domain is None:
+        domain = reachable(~blocked, g)
     if bc == "neumann":
         if not (s & domain).any():
             raise UserError(f"start {list(start)} is blocked or unreachable from the goal")
@@ -253,10 +316,11 @@ def build_problem(
     if bc == "neumann":
         fixed |= s
         values[s] = 1.0
-    fx, fy = interior_faces(domain)
     if conductance is None:
-        cx, cy = fx.astype(float), fy.astype(float)
+        cx, cy = np.zeros((grid.ny, grid.nx + 1)), np.zeros((grid.ny + 1, grid.nx))
+        _unit_faces(np.ascontiguousarray(domain), cx, cy)
     else:
+        fx, fy = interior_faces(domain)
         cx, cy = conductance[0] * fx, conductance[1] * fy
     prob = Problem(
         grid=grid, domain=domain, fixed=fixed, values=values, cx=cx, cy=cy,

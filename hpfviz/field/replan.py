@@ -48,28 +48,48 @@ def terminal_cells(grid: Grid, point: tuple[float, float], radius: float) -> Boo
     return out
 
 
-def plan_mask(blocked: BoolGrid, grid: Grid, start: tuple[float, float], goal: tuple[float, float],
-              radius: float) -> BoolGrid:
-    """What the solve sees: ``blocked`` with the goal's terminal cells cleared (the goal stays the
-    sink even when a margin reaches it) and the one cell the start lies in (the robot's own cell
-    stays a source); the start's other cells keep their state, so a source never reaches into an
-    obstacle the robot is beside."""
-    out: BoolGrid = np.asarray(blocked, dtype=bool) & ~terminal_cells(grid, goal, radius)
+def _cleared(blocked: BoolGrid, goal_cells: BoolGrid, grid: Grid, start: tuple[float, float]) -> BoolGrid:
+    """:func:`plan_mask` with the goal's terminal cells ``goal_cells`` given."""
+    out: BoolGrid = np.asarray(blocked, dtype=bool) & ~goal_cells
     i, j = int(start[0] // grid.resolution), int(start[1] // grid.resolution)
     if 0 <= j < out.shape[0] and 0 <= i < out.shape[1]:
         out[j, i] = False
     return out
 
 
+def plan_mask(blocked: BoolGrid, grid: Grid, start: tuple[float, float], goal: tuple[float, float],
+              radius: float) -> BoolGrid:
+    """What the solve sees: ``blocked`` with the goal's terminal cells cleared (the goal stays the
+    sink even when a margin reaches it) and the one cell the start lies in (the robot's own cell
+    stays a source); the start's other cells keep their state, so a source never reaches into an
+    obstacle the robot is beside."""
+    return _cleared(blocked, terminal_cells(grid, goal, radius), grid, start)
+
+
+def _domain(free: BoolGrid, goal_cells: BoolGrid, goal_disk: BoolGrid, start_cells: BoolGrid) -> BoolGrid | None:
+    """:func:`goal_domain` with the goal's terminal cells, its disk and the start's terminal cells given."""
+    seeds = goal_cells & free
+    if not seeds.any():
+        return None
+    domain = reachable(free, goal_disk & free)
+    # the goal disk lies in the goal's terminal cells, so the flood from the disk is the flood from
+    # all of them when it reaches every free one of them; else the components differ
+    region = domain if bool(domain[seeds].all()) else reachable(free, seeds)
+    return domain if bool((region & start_cells).any()) else None
+
+
+def goal_domain(mask: BoolGrid, grid: Grid, start: tuple[float, float], goal: tuple[float, float],
+                radius: float) -> BoolGrid | None:
+    """The domain of the solve on ``mask`` (the free cells 4-connected to the goal disk of
+    ``radius``: :func:`~hpfviz.field.problem.build_problem`'s) when :func:`goal_reachable`, else None."""
+    return _domain(~np.asarray(mask, dtype=bool), terminal_cells(grid, goal, radius), disk_cells(grid, goal, radius),
+                   terminal_cells(grid, start, radius))
+
+
 def goal_reachable(mask: BoolGrid, grid: Grid, start: tuple[float, float], goal: tuple[float, float],
                    radius: float) -> bool:
     """True when a 4-connected path of free cells of ``mask`` joins the start's terminal cells to the goal's."""
-    free = ~mask
-    seeds = terminal_cells(grid, goal, radius) & free
-    if not seeds.any():
-        return False
-    region = reachable(free, seeds)
-    return bool((region & terminal_cells(grid, start, radius)).any())
+    return goal_domain(mask, grid, start, goal, radius) is not None
 
 
 @dataclass(frozen=True)
@@ -99,6 +119,9 @@ class Replanner:
         self._mask: BoolGrid = np.asarray(field.blocked if mask is None else mask, dtype=bool).copy()
         self.hierarchy = HierarchyCache()
         self.remedy = RemedyCache()
+        grid = field.grid
+        self._goal_cells = terminal_cells(grid, self.goal, self.radius)
+        self._goal_disk = disk_cells(grid, self.goal, self.radius)
 
     @property
     def field(self) -> Field:
@@ -121,8 +144,9 @@ class Replanner:
         grid = self._field.grid
         blocked = np.asarray(blocked, dtype=bool)
         self._mask = blocked.copy()
-        mask = plan_mask(blocked, grid, start, self.goal, self.radius)
-        if not goal_reachable(mask, grid, start, self.goal, self.radius):
+        mask = _cleared(blocked, self._goal_cells, grid, start)
+        domain = _domain(~mask, self._goal_cells, self._goal_disk, terminal_cells(grid, start, self.radius))
+        if domain is None:
             return Replan(None, 1e3 * (time.perf_counter() - t0))
         old = self._field  # its potential is the warm start; a pending remedy of it is dropped
         options = {"bc": old.bc, "terminal_radius": self.radius, "regions": old.regions,
@@ -131,8 +155,10 @@ class Replanner:
             options["flatness"] = "none"
         else:
             defer_remedy = False
+        # the flood above is the solve's domain when the solve's goal disk is the one flooded from
+        shared = {"domain": domain} if options["terminal_radius"] == self.radius else {}
         try:
-            new = solve(mask, grid, start, self.goal, warm=old, **options)
+            new = solve(mask, grid, start, self.goal, warm=old, **{**options, **shared})
         except UserError:  # the robot's cells overlap the goal's: keep the first start as the source
             new = solve(plan_mask(blocked, grid, old.start, self.goal, self.radius), grid, old.start,
                         self.goal, warm=old, **options)

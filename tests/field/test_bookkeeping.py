@@ -1,0 +1,188 @@
+"""The re-plan's bookkeeping around the solve: the compiled passes equal the array expressions they
+stand for (bit for bit), and the one flood fill a re-plan shares is the domain ``build_problem``
+floods and the region ``goal_reachable`` tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
+
+from hpfviz.field.engine import solve
+from hpfviz.field.grid import Grid, disk_cells
+from hpfviz.field.linear import _warm_guess
+from hpfviz.field.problem import build_problem, interior_faces, reachable
+from hpfviz.field.replan import Replanner, goal_domain, goal_reachable, plan_mask, terminal_cells
+
+
+def labelled_reachable(free: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """The components of ``free`` (4-connected) holding a free seed, by labelling every component."""
+    labels, _ = ndimage.label(free)
+    ids = np.unique(labels[seeds & free])
+    ids = ids[ids > 0]
+    return np.isin(labels, ids) if ids.size else np.zeros_like(free)
+
+
+def random_mask(rng: np.random.Generator, ny: int, nx: int) -> np.ndarray:
+    """Random blocks plus random thin walls: many components, spirals and dead ends."""
+    m = rng.random((ny, nx)) < rng.uniform(0.2, 0.6)
+    for _ in range(int(rng.integers(0, 4))):
+        j, i = int(rng.integers(0, ny)), int(rng.integers(0, nx))
+        if rng.random() < 0.5:
+            m[j, i:] = True
+        else:
+            m[j:, i] = True
+    return m
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(1, 40), st.integers(1, 40))
+@settings(max_examples=300, deadline=None)
+@example(0, 1, 1)
+@example(1, 1, 37)
+@example(2, 37, 1)
+def test_flood_fill_equals_the_labelled_components(seed, ny, nx):
+    rng = np.random.default_rng(seed)
+    free = ~random_mask(rng, ny, nx)
+    seeds = rng.random((ny, nx)) < rng.uniform(0.0, 0.1)
+    got = reachable(free, seeds)
+    assert got.dtype == bool and got.shape == free.shape
+    np.testing.assert_array_equal(got, labelled_reachable(free, seeds))
+
+
+def test_flood_fill_of_a_spiral_and_of_a_full_grid():
+    # a spiral corridor: every run is reached through one turn after another
+    n = 41
+    wall = np.zeros((n, n), dtype=bool)
+    for k in range(0, n // 2, 2):
+        wall[k, k:n - k] = wall[n - 1 - k, k:n - k] = True
+        wall[k:n - k, k] = wall[k:n - k, n - 1 - k] = True
+        wall[k + 1, k] = False  # the way into the next ring
+        if k + 2 < n // 2:
+            wall[k + 2, k + 1] = True
+    free = ~wall
+    seeds = np.zeros_like(free)
+    seeds[n // 2, n // 2] = True
+    np.testing.assert_array_equal(reachable(free, seeds), labelled_reachable(free, seeds))
+    full = np.ones((64, 64), dtype=bool)
+    assert reachable(full, np.eye(64, dtype=bool)).all()
+    assert not reachable(full, np.zeros_like(full)).any()
+    assert not reachable(~full, full).any()
+
+
+def old_goal_reachable(mask, grid, start, goal, radius) -> bool:
+    free = ~mask
+    seeds = terminal_cells(grid, goal, radius) & free
+    if not seeds.any():
+        return False
+    return bool((labelled_reachable(free, seeds) & terminal_cells(grid, start, radius)).any())
+
+
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.05, 0.12, 0.3]))
+@settings(max_examples=150, deadline=None)
+@example(7, 0.05)
+def test_the_shared_flood_is_the_solves_domain_and_the_reachability_test(seed, radius):
+    rng = np.random.default_rng(seed)
+    n = 24
+    grid = Grid(nx=n, ny=n, resolution=0.1)
+    blocked = random_mask(rng, n, n)
+    start = tuple(float(v) for v in rng.uniform(0.05, 2.35, 2))
+    goal = tuple(float(v) for v in rng.uniform(0.05, 2.35, 2))
+    mask = plan_mask(blocked, grid, start, goal, radius)
+    ok = old_goal_reachable(mask, grid, start, goal, radius)
+    assert goal_reachable(mask, grid, start, goal, radius) == ok
+    domain = goal_domain(mask, grid, start, goal, radius)
+    assert (domain is not None) == ok
+    if domain is None:
+        return
+    # build_problem's domain: the free cells 4-connected to its goal disk
+    np.testing.assert_array_equal(domain, labelled_reachable(~mask, disk_cells(grid, goal, radius) & ~mask))
+    try:
+        plain = build_problem(mask, grid, start, goal, terminal_radius=radius, start_stencil=True)
+    except Exception as exc:  # the start overlaps the goal: the same error with the domain given
+        with pytest.raises(type(exc)):
+            build_problem(mask, grid, start, goal, terminal_radius=radius, start_stencil=True, domain=domain)
+        return
+    shared = build_problem(mask, grid, start, goal, terminal_radius=radius, start_stencil=True, domain=domain)
+    for a, b in zip(plain, shared, strict=True):
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+    for name in ("domain", "fixed", "values", "cx", "cy"):
+        np.testing.assert_array_equal(getattr(plain[0], name), getattr(shared[0], name))
+
+
+def test_a_goal_disk_apart_from_the_goals_other_terminal_cells():
+    """On a mask whose goal terminal cells are not cleared (:func:`plan_mask` clears them), the
+    goal's stencil cells can lie in another component than its disk: then the flood from the disk
+    is not the reachability region, and the test floods again from all of them."""
+    n = 12
+    grid = Grid(nx=n, ny=n, resolution=0.1)
+    goal = (0.6, 0.6)  # a cell corner: its stencil is the 4 cells around it, its disk (r = h/2) one of them
+    radius = 0.05
+    jj, ii = np.mgrid[:n, :n]
+    mask = jj + ii == 11  # an anti-diagonal wall: 4-connected paths cannot cross it
+    t_goal = terminal_cells(grid, goal, radius) & ~mask
+    disk = disk_cells(grid, goal, radius) & ~mask
+    assert t_goal.sum() == 2 and disk.sum() == 1
+    dom = labelled_reachable(~mask, disk)
+    assert not dom[t_goal].all()  # the case this test is for
+    for start in ((0.15, 0.15), (1.05, 1.05)):  # on either side of the wall
+        ok = old_goal_reachable(mask, grid, start, goal, radius)
+        assert ok
+        assert goal_reachable(mask, grid, start, goal, radius)
+        np.testing.assert_array_equal(goal_domain(mask, grid, start, goal, radius), dom)
+
+
+def test_unit_faces_equal_the_interior_face_masks():
+    rng = np.random.default_rng(3)
+    grid = Grid(nx=30, ny=20, resolution=0.1)
+    blocked = rng.random((20, 30)) < 0.3
+    blocked[0, 0] = blocked[-1, -1] = False
+    prob, _, _ = build_problem(blocked, grid, (0.05, 0.05), (2.95, 1.95), bc="dirichlet")
+    fx, fy = interior_faces(prob.domain)
+    np.testing.assert_array_equal(prob.cx, fx.astype(float))
+    np.testing.assert_array_equal(prob.cy, fy.astype(float))
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+def test_the_warm_guess_equals_the_filled_potential_on_the_unknowns(bc):
+    """The multigrid reads its initial guess on the unknown cells only: there it is the previous
+    potential, and where that is not finite the mean of its finite values (Neumann) or 1."""
+    rng = np.random.default_rng(5)
+    grid = Grid(nx=32, ny=32, resolution=0.1)
+    blocked = rng.random((32, 32)) < 0.25
+    blocked[0, :] = blocked[:, -1] = False  # a corridor from the start to the goal
+    prob, _, _ = build_problem(blocked, grid, (0.05, 0.05), (3.15, 3.15), bc=bc)
+    V = rng.random((32, 32))
+    V[rng.random((32, 32)) < 0.2] = np.nan
+    V[3, 4] = np.inf
+    fill = 1.0 if bc == "dirichlet" else None
+    got = _warm_guess(V, prob, fill)
+    want = np.where(np.isfinite(V), V, 1.0 if bc == "dirichlet" else float(np.nanmean(V)))
+    u = prob.unknown
+    assert u.any() and (u & ~np.isfinite(V)).any()
+    np.testing.assert_array_equal(got[u], want[u])
+    finite = np.where(np.isfinite(V), V, 0.5)
+    np.testing.assert_array_equal(_warm_guess(finite, prob, fill)[u], finite[u])
+
+
+def test_a_replan_equals_a_solve_of_its_mask():
+    """The re-planner's field (its flood shared with the solve) is the field the engine solves
+    for the same mask, start and warm start."""
+    n = 48
+    grid = Grid(nx=n, ny=n, resolution=0.1)
+    goal = (4.25, 4.25)
+    blocked = np.zeros((n, n), dtype=bool)
+    blocked[10:40, 20] = True
+    first = solve(plan_mask(blocked, grid, (0.55, 0.55), goal, 0.1), grid, (0.55, 0.55), goal, terminal_radius=0.1)
+    rp = Replanner(first, mask=blocked)
+    blocked2 = blocked.copy()
+    blocked2[30, 5:20] = True
+    start = (0.95, 0.75)
+    got = rp.resolve(blocked2, start).field
+    assert got is not None
+    want = solve(plan_mask(blocked2, grid, start, goal, 0.1), grid, start, goal, terminal_radius=0.1, warm=first)
+    for name in ("potential", "faces", "descent", "free", "start_cells", "goal_cells"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert got.stats == want.stats

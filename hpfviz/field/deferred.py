@@ -30,12 +30,16 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import ndimage
+import numpy.typing as npt
 
+from ._jit import jit
 from ._types import BoolArray
 from .engine import Field, guidance_faces
 from .flatness import RemedyCache, relative_faces, unresolved_cells
+from .guidance import replace_stats
 from .sampling import face_flux
+
+U8Array = npt.NDArray[np.uint8]
 
 MARGIN = 3
 """Cells [count] added around the unresolved set: two reach the remedy's effect, one is spare."""
@@ -46,9 +50,54 @@ def unresolved(field: Field) -> BoolArray:
     not held, with every face difference below ``THETA`` of the potential's range."""
     prob = field.problem
     assert prob is not None, "the flatness remedy needs the field's problem"
-    W = np.where(prob.domain, field.potential, 0.0)
-    return unresolved_cells(W, prob.domain, prob.cx, prob.cy, prob.wall_c, prob.wall_value, 1.0,
+    # the test reads the potential only on the domain, where it is the solution (NaN elsewhere)
+    return unresolved_cells(field.potential, prob.domain, prob.cx, prob.cy, prob.wall_c, prob.wall_value, 1.0,
                             prob.fixed & prob.domain)
+
+
+@jit
+def _dilate(D: U8Array, r: int, tmp: U8Array, out: U8Array) -> None:
+    """``out`` = ``D`` (0/1) grown by ``r`` cells in every direction (8-connected: the
+    (2r+1)^2 square around each set cell, clipped to the grid); ``tmp`` scratch.  Separable:
+    along each row a cell is set when the nearest set cell before or after it is at most ``r``
+    away; then along the columns by a running count of the set cells in the window of 2r+1 rows
+    (a loop over contiguous rows, which vectorises).  ``O(ny nx)`` whatever ``D`` holds."""
+    ny, nx = D.shape
+    far = nx + r + 1
+    for j in range(ny):
+        last = -far
+        for i in range(nx):
+            if D[j, i]:
+                last = i
+            tmp[j, i] = i - last <= r
+        last = far
+        for i in range(nx - 1, -1, -1):
+            if D[j, i]:
+                last = i
+            if last - i <= r:
+                tmp[j, i] = 1
+    count = np.zeros(nx, dtype=np.int32)  # set cells of tmp in rows [j - r, j + r]
+    for j in range(min(r, ny)):
+        for i in range(nx):
+            count[i] += tmp[j, i]
+    for j in range(ny):
+        if j + r < ny:
+            for i in range(nx):
+                count[i] += tmp[j + r, i]
+        if j - r - 1 >= 0:
+            for i in range(nx):
+                count[i] -= tmp[j - r - 1, i]
+        for i in range(nx):
+            out[j, i] = count[i] > 0
+
+
+def grown(D: BoolArray, r: int) -> BoolArray:
+    """``D (ny, nx)`` bool grown by ``r`` cells in every direction: ``maximum_filter(D, size=2r+1)``
+    with ``False`` outside the grid, in two compiled passes."""
+    D = np.ascontiguousarray(D, dtype=np.bool_)
+    out = np.empty(D.shape, dtype=np.bool_)
+    _dilate(D.view(np.uint8), int(r), np.empty(D.shape, dtype=np.uint8), out.view(np.uint8))
+    return out
 
 
 def remedied(raw: Field, cache: RemedyCache | None = None) -> Field:
@@ -65,8 +114,8 @@ def remedied(raw: Field, cache: RemedyCache | None = None) -> Field:
         return raw
     faces, descent, min_descent, zero_descent = guidance_faces(prob, Fx, Fy, raw.start_cells, raw.goal_cells,
                                                                raw.goal)
-    stats = replace(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=zero_descent,
-                    min_descent=min_descent)
+    stats = replace_stats(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=zero_descent,
+                          min_descent=min_descent)
     info = replace(raw.info, solve_s=raw.info.solve_s + time.perf_counter() - t0)
     kept = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}
     return replace(raw, faces=faces, descent=descent, stats=stats, info=info, _cache=kept)
@@ -101,7 +150,7 @@ def defer(raw: Field, cache: RemedyCache | None = None) -> Deferred:
     D = unresolved(raw)
     if not D.any():
         return Deferred(raw, None)
-    touched: BoolArray = ndimage.maximum_filter(D, size=2 * MARGIN + 1, mode="constant", cval=False)
+    touched = grown(D, MARGIN)
     d = Deferred(raw, touched, cache)
     if (touched & (raw.start_cells | raw.goal_cells)).any():
         d.apply()

@@ -26,11 +26,11 @@ from .flatness import RemedyCache, relative_faces
 from .gmg import GMG, HierarchyCache, Level, pcg
 from .gmg_fine import warm_up_levels
 from .grid import Grid
-from .guidance import ROUNDOFF, FieldStats, TraceBatch, trace_batch, unitize
+from .guidance import ROUNDOFF, FieldStats, LazyStats, TraceBatch, trace_batch, unitize
 from .linear import solve_problem
 from .nahpf import DirectionalRegion, solve_nahpf
 from .problem import Problem, build_problem
-from .sampling import bilinear, build_faces, centre_values, face_flux, rest_point, sample_faces
+from .sampling import bilinear, build_faces, centre_values_min, face_flux, rest_point, sample_faces
 from .solvers import SolveInfo, one_blas_thread
 from .trace import PollockTrace, pollock_many, pollock_trace
 
@@ -281,6 +281,18 @@ def flux_stats(
     return _stats(mag, h, floor)
 
 
+def _raw_stats(V: FloatArray, prob: Problem, g_cells: BoolArray, h: float,
+               floor: float) -> Callable[[], tuple[float, float, int]]:
+    """The raw-gradient statistics of ``V`` (:func:`flux_stats` of its unremedied face fluxes),
+    when first read (:class:`~hpfviz.field.guidance.LazyStats`)."""
+
+    def raw() -> tuple[float, float, int]:
+        Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
+        return flux_stats(Fx, Fy, prob.domain, g_cells, h, floor=floor)
+
+    return raw
+
+
 def guidance_faces(
     prob: Problem, Fx: FloatArray, Fy: FloatArray, s_cells: BoolArray, g_cells: BoolArray, goal: PointLike,
 ) -> tuple[FloatArray, FloatArray, float, int]:
@@ -289,9 +301,7 @@ def guidance_faces(
     assert prob.grid is not None
     # the V = 1 source cells get a launch vector (a Dirichlet start is not held: no source)
     faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, prob.grid.resolution)
-    descent = centre_values(faces)
-    inner = prob.domain & ~g_cells
-    min_descent, zero_descent = _min_magnitude(descent, inner) if inner.any() else (0.0, 1)
+    descent, min_descent, zero_descent = centre_values_min(faces, prob.domain, g_cells)
     return faces, descent, min_descent, zero_descent
 
 
@@ -356,14 +366,14 @@ def _solve(
     if flatness not in ("relative", "none"):
         raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
     Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
-    mn, med, flat = flux_stats(Fx, Fy, prob.domain, g_cells, h, floor=10.0 * info.residual)
     levels = 0
     if flatness == "relative":  # a no-op when every cell is resolved
         Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="auto", cache=remedy_cache)
     faces, descent, min_descent, zero_descent = guidance_faces(prob, Fx, Fy, s_cells, g_cells, goal)
-    stats = FieldStats(
-        min_grad=mn, median_grad=med, flat_cells=flat,
-        free_cells=int(prob.domain.sum()), unreachable_cells=int((~blocked & ~prob.domain).sum()),
+    free_cells = int(np.count_nonzero(prob.domain))
+    stats = LazyStats(
+        _raw_stats(V, prob, g_cells, h, 10.0 * info.residual),
+        free_cells=free_cells, unreachable_cells=int(np.count_nonzero(~blocked)) - free_cells,
         remedy=flatness if levels > 0 else "none", remedy_levels=levels,
         flat_cells_after=zero_descent, min_descent=min_descent,
     )

@@ -12,8 +12,9 @@ Conventions (docs/field.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal, overload
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from typing import Any, Literal, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -172,6 +173,63 @@ class FieldStats:
     remedy_levels: int = 0
     flat_cells_after: int = 0
     min_descent: float = 0.0
+
+
+_RAW = ("min_grad", "median_grad", "flat_cells")
+
+
+class LazyStats(FieldStats):
+    """:class:`FieldStats` whose raw-gradient part (``min_grad``, ``median_grad``, ``flat_cells``)
+    is computed on first read by ``raw() -> (min_grad, median_grad, flat_cells)``: a re-plan's field
+    does not read them.  It is a FieldStats in every other respect: equal to the FieldStats of the
+    same values, hashed, printed, pickled and copied as one; ``dataclasses.replace`` of it reads
+    the raw part (use :func:`replace_stats` to keep it pending).  Without ``raw`` the values are
+    given as to FieldStats."""
+
+    def __init__(self, raw: Callable[[], tuple[float, float, int]] | None = None, **values: Any):
+        if raw is None:
+            super().__init__(**values)
+            return
+        object.__setattr__(self, "_raw", raw)
+        for k, v in values.items():  # the others (the defaults are FieldStats' class attributes)
+            object.__setattr__(self, k, v)
+
+    def __getattr__(self, name: str) -> Any:  # only for attributes not set: the pending raw part
+        raw = self.__dict__.get("_raw")
+        if raw is None or name not in _RAW:
+            raise AttributeError(name)
+        for k, v in zip(_RAW, raw(), strict=True):
+            object.__setattr__(self, k, v)
+        del self.__dict__["_raw"]
+        return self.__dict__[name]
+
+    def plain(self) -> FieldStats:
+        """The same values as a plain :class:`FieldStats` (the raw part computed)."""
+        return FieldStats(**{f.name: getattr(self, f.name) for f in fields(FieldStats)})
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FieldStats):
+            return NotImplemented
+        return all(getattr(self, f.name) == getattr(other, f.name) for f in fields(FieldStats))
+
+    def __hash__(self) -> int:
+        return hash(self.plain())
+
+    def __repr__(self) -> str:
+        return repr(self.plain())
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (FieldStats, tuple(getattr(self, f.name) for f in fields(FieldStats)))
+
+
+def replace_stats(stats: FieldStats, **changes: Any) -> FieldStats:
+    """``dataclasses.replace(stats, **changes)`` that leaves a pending raw part of a
+    :class:`LazyStats` pending (``changes`` not among its fields)."""
+    raw = stats.__dict__.get("_raw") if isinstance(stats, LazyStats) else None
+    if raw is None or any(k in _RAW for k in changes):
+        return replace(stats, **changes)
+    kept = {f.name: getattr(stats, f.name) for f in fields(FieldStats) if f.name not in _RAW}
+    return LazyStats(raw, **{**kept, **changes})
 
 
 ROUNDOFF = 64 * np.finfo(float).eps

@@ -44,7 +44,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._jit import jit, jit_inline
-from ._types import BoolArray, FloatArray, PointLike
+from ._types import BoolArray, FloatArray, IntArray, PointLike
 
 NO_KINK = -1.0
 """``zx``/``zy`` of a cell without the goal point: the components are plain linear."""
@@ -55,11 +55,36 @@ KINK_MARGIN = 0.25
 def rest_point(rt: FloatArray, h: float, goal: PointLike) -> tuple[float, float]:
     """The rest point (x, y) [m] of the guidance: the goal point, moved at most a quarter cell
     into its cell when it lies near a face (:func:`build_faces`)."""
-    kink = np.argwhere(rt[..., 4] >= 0.0)
-    if not len(kink):
+    k = int(_first_kink(np.ascontiguousarray(rt, dtype=float)))
+    if k < 0:
         return float(goal[0]), float(goal[1])
-    j, i = kink[0]
+    j, i = divmod(k, rt.shape[1])
     return float((i + rt[j, i, 4]) * h), float((j + rt[j, i, 5]) * h)
+
+
+@jit
+def _first_kink(rt: FloatArray) -> int:
+    """Row-major number ``j nx + i`` of the first cell whose ``zx`` is not :data:`NO_KINK` (>= 0), else -1."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    for j in range(ny):
+        for i in range(nx):
+            if rt[j, i, 4] >= 0.0:
+                k: int = j * nx + i
+                return k
+    return -1
+
+
+@jit
+def _finite(a: FloatArray) -> bool:
+    ok = True
+    for k in range(a.size):
+        ok &= np.isfinite(a[k])
+    return ok
+
+
+def all_finite(a: FloatArray) -> bool:
+    """Whether every value of the float array ``a`` is finite (``np.isfinite(a).all()`` without its mask)."""
+    return bool(_finite(np.ascontiguousarray(a, dtype=float).reshape(-1)))
 
 
 def face_differences(
@@ -153,7 +178,7 @@ def build_faces(
     goal_cells = goal_cells & domain
     if goal_cells.any():
         gx, gy = float(goal[0]), float(goal[1])
-        iy, ix = np.nonzero(goal_cells)
+        iy, ix = cells_of(goal_cells)
 
         def rest(j: int, i: int) -> bool:  # a domain cell that is not a goal cell
             return 0 <= j < ny and 0 <= i < nx and domain[j, i] and not goal_cells[j, i]
@@ -202,7 +227,7 @@ def build_faces(
     # ---- source cells: one launch vector per 4-connected component
     src = source_cells & domain & ~goal_cells
     if src.any():
-        sy, sx = np.nonzero(src)  # a few cells: work in their bounding box
+        sy, sx = cells_of(src)  # a few cells: work in their bounding box
         oy, ox = int(sy.min()), int(sx.min())
         labels, n = ndimage.label(src[oy : sy.max() + 1, ox : sx.max() + 1])
         for k in range(1, n + 1):
@@ -229,6 +254,32 @@ def build_faces(
     # own values set the magnitude next to them)
     _push_out(domain, rt)
     return rt
+
+
+@jit
+def _cells(m: BoolArray, iy: IntArray, ix: IntArray) -> int:
+    """The cells of ``m`` in row-major order into ``iy``, ``ix`` (long enough); returns their number."""
+    n = 0
+    for j in range(m.shape[0]):
+        for i in range(m.shape[1]):
+            if m[j, i]:
+                if n < iy.size:
+                    iy[n] = j
+                    ix[n] = i
+                n += 1
+    return n
+
+
+def cells_of(m: BoolArray, room: int = 64) -> tuple[IntArray, IntArray]:
+    """``np.nonzero(m)`` of a 2-D bool mask ``m`` with few cells (a terminal set), by one compiled
+    scan (a second one when it holds more than ``room``)."""
+    m = np.ascontiguousarray(m, dtype=np.bool_)
+    iy, ix = np.empty(room, dtype=np.int64), np.empty(room, dtype=np.int64)
+    n = _cells(m, iy, ix)
+    if n > room:
+        iy, ix = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        _cells(m, iy, ix)
+    return iy[:n], ix[:n]
 
 
 @jit
@@ -321,6 +372,35 @@ def sample_faces(rt: FloatArray, h: float, points: npt.ArrayLike) -> FloatArray:
     j = np.minimum(fy.astype(np.int64), ny - 1)
     c = rt[j, i]
     return np.column_stack([_axis_np(c[:, 0], c[:, 1], c[:, 4], fx - i), _axis_np(c[:, 2], c[:, 3], c[:, 5], fy - j)])
+
+
+@jit
+def _centres_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray, out: FloatArray) -> tuple[float, int, int]:
+    """:func:`_centres`, and over the cells of ``domain`` off ``goal_cells`` (row-major) the min
+    of ``|out|``, the cells where it is 0, and their number."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    lo = np.inf
+    zeros = 0
+    n = 0
+    for j in range(ny):
+        for i in range(nx):
+            out[j, i, 0] = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
+            out[j, i, 1] = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
+            if domain[j, i] and not goal_cells[j, i]:
+                v = np.sqrt(out[j, i, 0] * out[j, i, 0] + out[j, i, 1] * out[j, i, 1])
+                lo = min(lo, v)
+                zeros += v == 0.0
+                n += 1
+    return lo, zeros, n
+
+
+def centre_values_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[FloatArray, float, int]:
+    """``(centre_values(rt), min |value|, cells of value 0)`` with the min and the count over the
+    ``domain`` cells off ``goal_cells`` (``(0.0, 1)`` when there are none), in one compiled pass."""
+    out = np.empty(rt.shape[:2] + (2,))
+    lo, zeros, n = _centres_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                                np.ascontiguousarray(goal_cells, dtype=np.bool_), out)
+    return (out, float(lo), int(zeros)) if n else (out, 0.0, 1)
 
 
 def centre_values(rt: FloatArray) -> FloatArray:

@@ -22,7 +22,7 @@ from ..field.contracts import FaceFluxField, GuidanceField, Point, as_guidance_f
 from ..field.engine import field_for_scenario
 from ..field.geometry import Circle, Rect, Shape, signed_clearance
 from ..field.grid import Grid
-from ..field.sampling import sample_rt
+from ..field.sampling import all_finite, sample_rt
 from ..robots import MODELS
 from .metrics import SETTLING_FRACTION, Metrics, compute_metrics, max_deviation
 from .result import Event, SimResult, Status
@@ -96,7 +96,10 @@ class GridGuidance:
         if field.grid is None:
             raise ValueError("GridGuidance samples a grid field; this field has no grid")
         self.field = field
-        self.d: F64 = np.ascontiguousarray(np.nan_to_num(np.asarray(field.faces, dtype=float)))
+        faces = np.asarray(field.faces, dtype=float)
+        # the kernel reads the faces with NaN as 0: a copy only for faces that hold a non-finite value
+        finite = faces.flags.c_contiguous and all_finite(faces)
+        self.d: F64 = faces if finite else np.ascontiguousarray(np.nan_to_num(faces))
         self.h = float(field.grid.resolution)
         self.ih = 1.0 / self.h  # as the compiled kernel: x * (1/h), so both pick the same cell at a face
         self.ny, self.nx = self.d.shape[:2]

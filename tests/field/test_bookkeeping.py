@@ -4,17 +4,24 @@ floods and the region ``goal_reachable`` tests."""
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import pickle
+
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from hpfviz.field.engine import solve
+from hpfviz.field.deferred import grown
+from hpfviz.field.engine import flux_stats, solve
 from hpfviz.field.grid import Grid, disk_cells
+from hpfviz.field.guidance import FieldStats, LazyStats, replace_stats
 from hpfviz.field.linear import _warm_guess
 from hpfviz.field.problem import build_problem, interior_faces, reachable
 from hpfviz.field.replan import Replanner, goal_domain, goal_reachable, plan_mask, terminal_cells
+from hpfviz.field.sampling import all_finite, cells_of, centre_values, centre_values_min, face_flux, rest_point
 
 
 def labelled_reachable(free: np.ndarray, seeds: np.ndarray) -> np.ndarray:
@@ -186,3 +193,123 @@ def test_a_replan_equals_a_solve_of_its_mask():
     for name in ("potential", "faces", "descent", "free", "start_cells", "goal_cells"):
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
     assert got.stats == want.stats
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(1, 30), st.integers(1, 30), st.integers(0, 4))
+@settings(max_examples=300, deadline=None)
+@example(0, 1, 1, 3)
+def test_grown_equals_the_maximum_filter(seed, ny, nx, r):
+    rng = np.random.default_rng(seed)
+    D = rng.random((ny, nx)) < rng.uniform(0.0, 0.4)
+    want = ndimage.maximum_filter(D, size=2 * r + 1, mode="constant", cval=False)
+    np.testing.assert_array_equal(grown(D, r), want)
+
+
+def test_cells_of_a_mask_equal_nonzero():
+    rng = np.random.default_rng(2)
+    for p in (0.0, 0.001, 0.01, 0.5):  # none, a few, more than the first scan's room
+        m = rng.random((50, 70)) < p
+        got = cells_of(m)
+        want = np.nonzero(m)
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_all_finite():
+    a = np.zeros((5, 4, 6))
+    assert all_finite(a)
+    for bad in (np.nan, np.inf, -np.inf):
+        b = a.copy()
+        b[4, 3, 5] = bad
+        assert not all_finite(b)
+        assert not all_finite(b[::-1])  # a strided view
+
+
+def argwhere_rest_point(rt, h, goal):
+    kink = np.argwhere(rt[..., 4] >= 0.0)
+    if not len(kink):
+        return float(goal[0]), float(goal[1])
+    j, i = kink[0]
+    return float((i + rt[j, i, 4]) * h), float((j + rt[j, i, 5]) * h)
+
+
+def test_rest_point_is_the_first_kinked_cell():
+    rng = np.random.default_rng(4)
+    rt = rng.random((9, 11, 6))
+    rt[..., 4:] = -1.0
+    assert rest_point(rt, 0.1, (0.33, 0.44)) == (0.33, 0.44)
+    rt[5, 7, 4:] = (0.3, 0.6)
+    rt[6, 2, 4:] = (0.25, 0.75)  # a later one in row-major order
+    rt[5, 8, 4] = np.nan
+    assert rest_point(rt, 0.1, (0.0, 0.0)) == argwhere_rest_point(rt, 0.1, (0.0, 0.0))
+
+
+def test_centre_values_and_their_min_in_one_pass(field_solved):
+    f = field_solved
+    want = centre_values(f.faces)
+    inner = f.free & ~f.goal_cells
+    got, lo, zeros = centre_values_min(f.faces, f.free, f.goal_cells)
+    np.testing.assert_array_equal(got, want)
+    mag = np.sqrt(want[..., 0] ** 2 + want[..., 1] ** 2)[inner]
+    assert lo == mag.min() and zeros == int(np.count_nonzero(mag == 0.0))
+    assert (lo, zeros) == (f.stats.min_descent, f.stats.flat_cells_after)
+    none = np.zeros_like(f.free)
+    assert centre_values_min(f.faces, none, none)[1:] == (0.0, 1)
+
+
+def test_lazy_stats_are_computed_once_when_read_and_act_as_field_stats():
+    calls = []
+
+    def raw():
+        calls.append(1)
+        return 0.5, 1.5, 3
+
+    rest = {"free_cells": 10, "unreachable_cells": 2, "remedy": "relative", "remedy_levels": 1,
+            "flat_cells_after": 0, "min_descent": 0.25}
+    plain = FieldStats(min_grad=0.5, median_grad=1.5, flat_cells=3, **rest)
+    lazy = LazyStats(raw, **rest)
+    assert lazy.free_cells == 10 and not calls  # the other fields do not compute the raw part
+    kept = replace_stats(lazy, remedy="none")
+    assert not calls and kept.remedy == "none" and isinstance(kept, FieldStats)
+    assert lazy.median_grad == 1.5 and lazy.min_grad == 0.5 and lazy.flat_cells == 3 and len(calls) == 1
+    assert lazy == plain and plain == lazy and hash(lazy) == hash(plain) and repr(lazy) == repr(plain)
+    assert pickle.loads(pickle.dumps(lazy)) == plain and type(pickle.loads(pickle.dumps(lazy))) is FieldStats
+    assert copy.deepcopy(lazy) == plain and dataclasses.asdict(lazy) == dataclasses.asdict(plain)
+    assert dataclasses.replace(lazy, remedy="none") == dataclasses.replace(plain, remedy="none")
+    assert kept == dataclasses.replace(plain, remedy="none") and len(calls) == 2  # kept has its own pending part
+    assert lazy != dataclasses.replace(plain, flat_cells=4)
+    with pytest.raises(AttributeError):
+        _ = lazy.no_such_field  # type: ignore[attr-defined]
+
+
+def test_a_fields_lazy_stats_equal_the_flux_stats_of_its_raw_fluxes(field_solved):
+    f = field_solved
+    p = f.problem
+    Fx, Fy = face_flux(f.potential, p.domain, p.cx, p.cy, f.grid.resolution, p.wall_c, p.wall_value)
+    mn, med, flat = flux_stats(Fx, Fy, p.domain, f.goal_cells, f.grid.resolution, floor=10.0 * f.info.residual)
+    assert (f.stats.min_grad, f.stats.median_grad, f.stats.flat_cells) == (mn, med, flat)
+    assert f.stats.free_cells == int(p.domain.sum())
+    assert f.stats.unreachable_cells == int((~f.blocked & ~p.domain).sum())
+
+
+def test_the_sampler_shares_finite_faces_and_copies_others(field_solved):
+    from hpfviz.sim.context import GridGuidance
+
+    f = field_solved
+    g = GridGuidance(f)
+    assert g.d is f.faces  # no copy of finite faces
+    faces = f.faces.copy()
+    faces[3, 4, 1] = np.nan
+    g2 = GridGuidance(dataclasses.replace(f, faces=faces))
+    assert g2.d is not faces and g2.d[3, 4, 1] == 0.0 and np.isnan(faces[3, 4, 1])
+    np.testing.assert_array_equal(g2.d, np.nan_to_num(faces))
+
+
+@pytest.fixture(scope="module")
+def field_solved():
+    n = 40
+    grid = Grid(nx=n, ny=n, resolution=0.1)
+    blocked = np.zeros((n, n), dtype=bool)
+    blocked[5:30, 12] = blocked[20, 12:35] = True
+    blocked[34:, 30] = True  # a pocket: flat cells
+    return solve(blocked, grid, (0.35, 0.35), (3.65, 3.65), terminal_radius=0.1)

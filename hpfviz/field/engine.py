@@ -30,7 +30,16 @@ from .guidance import ROUNDOFF, FieldStats, LazyStats, TraceBatch, trace_batch, 
 from .linear import solve_problem
 from .nahpf import DirectionalRegion, solve_nahpf
 from .problem import Problem, build_problem
-from .sampling import bilinear, build_faces, centre_values_min, face_flux, rest_point, sample_faces
+from .sampling import (
+    bilinear,
+    build_faces,
+    centre_values,
+    centre_values_min,
+    descent_min,
+    face_flux,
+    rest_point,
+    sample_faces,
+)
 from .solvers import SolveInfo, one_blas_thread
 from .trace import PollockTrace, pollock_many, pollock_trace
 
@@ -45,7 +54,8 @@ class Field:
     :meth:`guidance`, the simulator and :meth:`trace` all sample; ``descent (ny, nx, 2)`` that
     guidance at the cell centres [1/m] (x, y components): for ordinary cells the central
     difference -grad V, on the start cells their launch vector, near the goal pointing at the
-    goal point, off the domain the push-out vectors; ``blocked``/``free`` ``(ny, nx)`` bool;
+    goal point, off the domain the push-out vectors (a solve leaves it to be computed from
+    ``faces`` when first read: :data:`PENDING`); ``blocked``/``free`` ``(ny, nx)`` bool;
     ``start``, ``goal`` (x, y) [m]; ``start_cells``/``goal_cells`` ``(ny, nx)`` bool terminal
     disks; ``equilibrium`` (x, y) [m] the one rest point of the guidance, the goal point.
     A :class:`~hpfviz.field.contracts.FaceFluxField`.
@@ -69,6 +79,16 @@ class Field:
     goal_point: bool = False
     problem: Problem | None = dc_field(default=None, repr=False)
     _cache: dict[str, Any] = dc_field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.descent is None:  # pending (PENDING): computed from the faces when first read
+            del self.__dict__["descent"]
+
+    def __getattr__(self, name: str) -> Any:  # only for attributes not set: a pending descent
+        if name == "descent" and "faces" in self.__dict__:
+            d = self.__dict__["descent"] = centre_values(self.__dict__["faces"])
+            return d
+        raise AttributeError(name)
 
     # ------------------------------------------------------------------ sampling
     def guidance(self, points: npt.ArrayLike, t: float | None = None, unit: bool = False) -> FloatArray:
@@ -281,6 +301,14 @@ def flux_stats(
     return _stats(mag, h, floor)
 
 
+PENDING: Any = None
+"""``Field(descent=PENDING)``: the descent is the faces' centre values, computed when first read."""
+RAW_STATS = ("min_grad", "median_grad", "flat_cells")
+"""The :class:`FieldStats` of the raw gradient (:func:`flux_stats`)."""
+DESCENT_STATS = ("min_descent", "flat_cells_after")
+"""The :class:`FieldStats` of the descent (:func:`~hpfviz.field.sampling.descent_min`)."""
+
+
 def _raw_stats(V: FloatArray, prob: Problem, g_cells: BoolArray, h: float,
                floor: float) -> Callable[[], tuple[float, float, int]]:
     """The raw-gradient statistics of ``V`` (:func:`flux_stats` of its unremedied face fluxes),
@@ -369,18 +397,20 @@ def _solve(
     levels = 0
     if flatness == "relative":  # a no-op when every cell is resolved
         Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="auto", cache=remedy_cache)
-    faces, descent, min_descent, zero_descent = guidance_faces(prob, Fx, Fy, s_cells, g_cells, goal)
+    # the V = 1 source cells get a launch vector (a Dirichlet start is not held: no source)
+    faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
     free_cells = int(np.count_nonzero(prob.domain))
+    # a re-plan reads neither the raw-gradient statistics nor the descent: both wait until read
     stats = LazyStats(
-        _raw_stats(V, prob, g_cells, h, 10.0 * info.residual),
+        {RAW_STATS: _raw_stats(V, prob, g_cells, h, 10.0 * info.residual),
+         DESCENT_STATS: functools.partial(descent_min, faces, prob.domain, g_cells)},
         free_cells=free_cells, unreachable_cells=int(np.count_nonzero(~blocked)) - free_cells,
         remedy=flatness if levels > 0 else "none", remedy_levels=levels,
-        flat_cells_after=zero_descent, min_descent=min_descent,
     )
     info = replace(info, solve_s=time.perf_counter() - t0)
     return Field(
         grid=grid, bc=bc, start=(float(start[0]), float(start[1])), goal=(float(goal[0]), float(goal[1])),
-        blocked=blocked, free=prob.domain.copy(), potential=V, descent=descent, faces=faces, info=info, stats=stats,
+        blocked=blocked, free=prob.domain.copy(), potential=V, descent=PENDING, faces=faces, info=info, stats=stats,
         start_cells=s_cells, goal_cells=g_cells, terminal_radius=r, regions=region_set, goal_point=bool(goal_point),
         problem=prob,
         _cache={} if info.terminal_solver is None else {"terminal_solver": info.terminal_solver},

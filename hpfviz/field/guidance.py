@@ -175,36 +175,40 @@ class FieldStats:
     min_descent: float = 0.0
 
 
-_RAW = ("min_grad", "median_grad", "flat_cells")
+Pending = dict[tuple[str, ...], Callable[[], tuple[Any, ...]]]
+"""Fields of a :class:`LazyStats` not computed yet: names -> the function that gives their values."""
 
 
 class LazyStats(FieldStats):
-    """:class:`FieldStats` whose raw-gradient part (``min_grad``, ``median_grad``, ``flat_cells``)
-    is computed on first read by ``raw() -> (min_grad, median_grad, flat_cells)``: a re-plan's field
-    does not read them.  It is a FieldStats in every other respect: equal to the FieldStats of the
-    same values, hashed, printed, pickled and copied as one; ``dataclasses.replace`` of it reads
-    the raw part (use :func:`replace_stats` to keep it pending).  Without ``raw`` the values are
-    given as to FieldStats."""
+    """:class:`FieldStats` some of whose fields are computed on first read: ``pending`` maps a
+    group of field names to the function that gives their values (a re-plan's field reads neither
+    its raw-gradient statistics nor its descent's).  It is a FieldStats in every other respect:
+    equal to the FieldStats of the same values, hashed, printed, pickled and copied as one;
+    ``dataclasses.replace`` of it reads every field (:func:`replace_stats` keeps the groups it does
+    not change pending).  Without ``pending`` the values are given as to FieldStats."""
 
-    def __init__(self, raw: Callable[[], tuple[float, float, int]] | None = None, **values: Any):
-        if raw is None:
+    def __init__(self, pending: Pending | None = None, **values: Any):
+        if not pending:
             super().__init__(**values)
             return
-        object.__setattr__(self, "_raw", raw)
+        object.__setattr__(self, "_pending", dict(pending))
         for k, v in values.items():  # the others (the defaults are FieldStats' class attributes)
             object.__setattr__(self, k, v)
 
-    def __getattr__(self, name: str) -> Any:  # only for attributes not set: the pending raw part
-        raw = self.__dict__.get("_raw")
-        if raw is None or name not in _RAW:
-            raise AttributeError(name)
-        for k, v in zip(_RAW, raw(), strict=True):
-            object.__setattr__(self, k, v)
-        del self.__dict__["_raw"]
-        return self.__dict__[name]
+    def __getattribute__(self, name: str) -> Any:
+        # a pending field is not in the instance dict (those with defaults are class attributes)
+        d = object.__getattribute__(self, "__dict__")
+        pending: Pending | None = d.get("_pending")
+        if pending and name not in d:
+            group = next((g for g in pending if name in g), None)
+            if group is not None:
+                for k, v in zip(group, pending[group](), strict=True):
+                    d[k] = v
+                del pending[group]
+        return object.__getattribute__(self, name)
 
     def plain(self) -> FieldStats:
-        """The same values as a plain :class:`FieldStats` (the raw part computed)."""
+        """The same values as a plain :class:`FieldStats` (every field computed)."""
         return FieldStats(**{f.name: getattr(self, f.name) for f in fields(FieldStats)})
 
     def __eq__(self, other: object) -> bool:
@@ -223,13 +227,15 @@ class LazyStats(FieldStats):
 
 
 def replace_stats(stats: FieldStats, **changes: Any) -> FieldStats:
-    """``dataclasses.replace(stats, **changes)`` that leaves a pending raw part of a
-    :class:`LazyStats` pending (``changes`` not among its fields)."""
-    raw = stats.__dict__.get("_raw") if isinstance(stats, LazyStats) else None
-    if raw is None or any(k in _RAW for k in changes):
+    """``dataclasses.replace(stats, **changes)`` that leaves the pending groups of a
+    :class:`LazyStats` that ``changes`` does not touch pending."""
+    pending = stats.__dict__.get("_pending") if isinstance(stats, LazyStats) else None
+    kept = {g: f for g, f in (pending or {}).items() if not any(k in changes for k in g)}
+    if not kept:
         return replace(stats, **changes)
-    kept = {f.name: getattr(stats, f.name) for f in fields(FieldStats) if f.name not in _RAW}
-    return LazyStats(raw, **{**kept, **changes})
+    later = {k for g in kept for k in g}
+    values = {f.name: getattr(stats, f.name) for f in fields(FieldStats) if f.name not in later | changes.keys()}
+    return LazyStats(kept, **{**values, **changes})
 
 
 ROUNDOFF = 64 * np.finfo(float).eps

@@ -98,7 +98,7 @@ def solve_problem(
         return V, SolveInfo(
             method="gmg", iterations=extra["iterations"], residual=extra["residual"],
             solve_s=time.perf_counter() - t0, warm_started=xg is not None, setup_s=extra["setup_s"],
-            unknowns=int(prob.unknown.sum()), reused_factor=bool(extra.get("reused", False)),
+            unknowns=int(np.count_nonzero(prob.unknown)), reused_factor=bool(extra.get("reused", False)),
         )
     A, b, idx = prob.system()
     if x0 is None:

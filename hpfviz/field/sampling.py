@@ -154,10 +154,39 @@ def face_flux(
     ``Fx[iy, ix]`` is the face between cells ``(iy, ix-1)`` and ``(iy, ix)`` (columns 0 and nx
     are the world's outer faces), ``Fx = -c (V[iy, ix] - V[iy, ix-1]) / h``.  Faces to cells off
     the domain are walls: 0 for Neumann (``wall_c = 0``), the Dirichlet ghost value otherwise."""
-    dx, dy = face_differences(V, domain, cx, cy, wall_c, wall_value)
-    dx /= -h  # -dx / h, in place
-    dy /= -h
-    return dx, dy
+    if wall_c:
+        dx, dy = face_differences(V, domain, cx, cy, wall_c, wall_value)
+        dx /= -h  # -dx / h, in place
+        dy /= -h
+        return dx, dy
+    ny, nx = V.shape
+    Fx, Fy = np.empty((ny, nx + 1)), np.empty((ny + 1, nx))
+    _interior_fluxes(np.ascontiguousarray(V, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                     np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float), -h, Fx, Fy)
+    return Fx, Fy
+
+
+@jit
+def _interior_fluxes(V: FloatArray, domain: BoolArray, cx: FloatArray, cy: FloatArray, mh: float, Fx: FloatArray,
+                     Fy: FloatArray) -> None:
+    """The Neumann :func:`face_flux`: the differences of :func:`_interior_differences` divided by
+    ``mh`` = -h, in the same pass (the same two roundings as the difference and then the division)."""
+    ny, nx = V.shape
+    for j in range(ny):
+        Fx[j, 0] = 0.0 / mh
+        Fx[j, nx] = 0.0 / mh
+        for i in range(1, nx):
+            a = V[j, i] if domain[j, i] else 0.0
+            b = V[j, i - 1] if domain[j, i - 1] else 0.0
+            Fx[j, i] = cx[j, i] * (a - b) / mh
+    for i in range(nx):
+        Fy[0, i] = 0.0 / mh
+        Fy[ny, i] = 0.0 / mh
+    for j in range(1, ny):
+        for i in range(nx):
+            a = V[j, i] if domain[j, i] else 0.0
+            b = V[j - 1, i] if domain[j - 1, i] else 0.0
+            Fy[j, i] = cy[j, i] * (a - b) / mh
 
 
 def build_faces(
@@ -401,6 +430,33 @@ def centre_values_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) 
     lo, zeros, n = _centres_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
                                 np.ascontiguousarray(goal_cells, dtype=np.bool_), out)
     return (out, float(lo), int(zeros)) if n else (out, 0.0, 1)
+
+
+@jit
+def _descent_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[float, int, int]:
+    """The min, zeros and count of :func:`_centres_min` without the centre values stored."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    lo = np.inf
+    zeros = 0
+    n = 0
+    for j in range(ny):
+        for i in range(nx):
+            if domain[j, i] and not goal_cells[j, i]:
+                gx = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
+                gy = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
+                v = np.sqrt(gx * gx + gy * gy)
+                lo = min(lo, v)
+                zeros += v == 0.0
+                n += 1
+    return lo, zeros, n
+
+
+def descent_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[float, int]:
+    """``centre_values_min(rt, domain, goal_cells)[1:]``: (min |centre value|, cells where it is 0)
+    over the ``domain`` cells off ``goal_cells``, without the values."""
+    lo, zeros, n = _descent_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                                np.ascontiguousarray(goal_cells, dtype=np.bool_))
+    return (float(lo), int(zeros)) if n else (0.0, 1)
 
 
 def centre_values(rt: FloatArray) -> FloatArray:

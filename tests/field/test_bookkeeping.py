@@ -261,25 +261,45 @@ def test_lazy_stats_are_computed_once_when_read_and_act_as_field_stats():
     calls = []
 
     def raw():
-        calls.append(1)
+        calls.append("raw")
         return 0.5, 1.5, 3
 
-    rest = {"free_cells": 10, "unreachable_cells": 2, "remedy": "relative", "remedy_levels": 1,
-            "flat_cells_after": 0, "min_descent": 0.25}
-    plain = FieldStats(min_grad=0.5, median_grad=1.5, flat_cells=3, **rest)
-    lazy = LazyStats(raw, **rest)
-    assert lazy.free_cells == 10 and not calls  # the other fields do not compute the raw part
-    kept = replace_stats(lazy, remedy="none")
+    def descent():
+        calls.append("descent")
+        return 0.25, 0
+
+    pending = {("min_grad", "median_grad", "flat_cells"): raw, ("min_descent", "flat_cells_after"): descent}
+    rest = {"free_cells": 10, "unreachable_cells": 2, "remedy": "relative", "remedy_levels": 1}
+    plain = FieldStats(min_grad=0.5, median_grad=1.5, flat_cells=3, flat_cells_after=0, min_descent=0.25, **rest)
+    lazy = LazyStats(pending, **rest)
+    assert lazy.free_cells == 10 and lazy.remedy == "relative" and not calls  # given fields compute nothing
+    kept = replace_stats(lazy, remedy="none", min_descent=1.0, flat_cells_after=7)
     assert not calls and kept.remedy == "none" and isinstance(kept, FieldStats)
-    assert lazy.median_grad == 1.5 and lazy.min_grad == 0.5 and lazy.flat_cells == 3 and len(calls) == 1
+    assert (kept.min_descent, kept.flat_cells_after) == (1.0, 7) and not calls  # that group replaced, not computed
+    assert lazy.median_grad == 1.5 and lazy.min_grad == 0.5 and lazy.flat_cells == 3 and calls == ["raw"]
+    assert lazy.flat_cells_after == 0 and lazy.min_descent == 0.25 and calls == ["raw", "descent"]
     assert lazy == plain and plain == lazy and hash(lazy) == hash(plain) and repr(lazy) == repr(plain)
     assert pickle.loads(pickle.dumps(lazy)) == plain and type(pickle.loads(pickle.dumps(lazy))) is FieldStats
     assert copy.deepcopy(lazy) == plain and dataclasses.asdict(lazy) == dataclasses.asdict(plain)
     assert dataclasses.replace(lazy, remedy="none") == dataclasses.replace(plain, remedy="none")
-    assert kept == dataclasses.replace(plain, remedy="none") and len(calls) == 2  # kept has its own pending part
+    assert kept == dataclasses.replace(plain, remedy="none", min_descent=1.0, flat_cells_after=7)
+    assert calls == ["raw", "descent", "raw"]  # kept had its own pending raw group
     assert lazy != dataclasses.replace(plain, flat_cells=4)
     with pytest.raises(AttributeError):
         _ = lazy.no_such_field  # type: ignore[attr-defined]
+
+
+def test_a_fields_descent_is_its_faces_centre_values_when_read(field_solved):
+    f = field_solved
+    assert "descent" not in f.__dict__  # pending until read
+    d = f.descent
+    np.testing.assert_array_equal(d, centre_values(f.faces))
+    assert f.descent is d  # computed once
+    g = pickle.loads(pickle.dumps(f))
+    np.testing.assert_array_equal(g.descent, d)
+    assert (f.stats.min_descent, f.stats.flat_cells_after) == centre_values_min(f.faces, f.free, f.goal_cells)[1:]
+    with pytest.raises(AttributeError):
+        _ = f.no_such_field  # type: ignore[attr-defined]
 
 
 def test_a_fields_lazy_stats_equal_the_flux_stats_of_its_raw_fluxes(field_solved):
@@ -305,7 +325,7 @@ def test_the_sampler_shares_finite_faces_and_copies_others(field_solved):
     np.testing.assert_array_equal(g2.d, np.nan_to_num(faces))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def field_solved():
     n = 40
     grid = Grid(nx=n, ny=n, resolution=0.1)

@@ -17,6 +17,7 @@ bounding-box centre.  Everything outside the world is a wall.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
@@ -151,6 +152,10 @@ def disk_cells(grid: Grid, point: PointLike, radius: float) -> BoolArray:
         xs = (np.arange(i0, i1) + 0.5) * h
         ys = (np.arange(j0, j1) + 0.5) * h
         mask[j0:j1, i0:i1] = (xs[None, :] - px) ** 2 + (ys[:, None] - py) ** 2 <= r**2
-    iy, ix = grid.cell_of(np.array([point]))[0]
+    fx, fy = px / h, py / h
+    if abs(fx) < 2.0**62 and abs(fy) < 2.0**62:  # finite and in int64 range: cell_of, without its arrays
+        iy, ix = min(max(math.floor(fy), 0), grid.ny - 1), min(max(math.floor(fx), 0), grid.nx - 1)
+    else:
+        iy, ix = grid.cell_of(np.array([point]))[0]
     mask[iy, ix] = True
     return mask

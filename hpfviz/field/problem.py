@@ -87,17 +87,18 @@ def reachable(free: BoolArray, seeds: BoolArray) -> BoolArray:
 
 @jit
 def _unit_faces(domain: BoolArray, cx: FloatArray, cy: FloatArray) -> None:
-    """``cx``, ``cy`` (zeroed) = 1 on the faces between two ``domain`` cells: the float form of
-    :func:`interior_faces` in one pass."""
+    """``cx (ny, nx+1)``, ``cy (ny+1, nx)`` = 1 on the faces between two ``domain`` cells, 0 on
+    the others: the float form of :func:`interior_faces`, every entry written in one pass."""
     ny, nx = domain.shape
     for j in range(ny):
+        cx[j, 0] = cx[j, nx] = 0.0
         for i in range(1, nx):
-            if domain[j, i] and domain[j, i - 1]:
-                cx[j, i] = 1.0
+            cx[j, i] = 1.0 if domain[j, i] and domain[j, i - 1] else 0.0
+    for i in range(nx):
+        cy[0, i] = cy[ny, i] = 0.0
     for j in range(1, ny):
         for i in range(nx):
-            if domain[j, i] and domain[j - 1, i]:
-                cy[j, i] = 1.0
+            cy[j, i] = 1.0 if domain[j, i] and domain[j - 1, i] else 0.0
 
 
 def interior_faces(domain: BoolArray) -> tuple[BoolArray, BoolArray]:
@@ -317,7 +318,7 @@ def build_problem(
         fixed |= s
         values[s] = 1.0
     if conductance is None:
-        cx, cy = np.zeros((grid.ny, grid.nx + 1)), np.zeros((grid.ny + 1, grid.nx))
+        cx, cy = np.empty((grid.ny, grid.nx + 1)), np.empty((grid.ny + 1, grid.nx))
         _unit_faces(np.ascontiguousarray(domain), cx, cy)
     else:
         fx, fy = interior_faces(domain)

@@ -201,13 +201,18 @@ def build_faces(
     domain = np.ascontiguousarray(domain, dtype=np.bool_)
     ny, nx = domain.shape
     rt = np.empty((ny, nx, 6))
-    _fill_faces(np.ascontiguousarray(Fx, dtype=float), np.ascontiguousarray(Fy, dtype=float), domain, rt)
+    # the cells off the domain are pushed out toward their free neighbours; the neighbours are
+    # final here but for the terminal cells below, whose own values set the magnitude next to them:
+    # around those (their bounding boxes grown by one cell) the push-out is done again after them
+    _fill_push(np.ascontiguousarray(Fx, dtype=float), np.ascontiguousarray(Fy, dtype=float), domain, rt)
+    boxes: list[tuple[int, int, int, int]] = []
 
     # ---- goal cells: inflow on open faces, the mean inflow toward the goal elsewhere
     goal_cells = goal_cells & domain
     if goal_cells.any():
         gx, gy = float(goal[0]), float(goal[1])
         iy, ix = cells_of(goal_cells)
+        boxes.append((int(iy.min()), int(iy.max()), int(ix.min()), int(ix.max())))
 
         def rest(j: int, i: int) -> bool:  # a domain cell that is not a goal cell
             return 0 <= j < ny and 0 <= i < nx and domain[j, i] and not goal_cells[j, i]
@@ -258,6 +263,7 @@ def build_faces(
     if src.any():
         sy, sx = cells_of(src)  # a few cells: work in their bounding box
         oy, ox = int(sy.min()), int(sx.min())
+        boxes.append((oy, int(sy.max()), ox, int(sx.max())))
         labels, n = ndimage.label(src[oy : sy.max() + 1, ox : sx.max() + 1])
         for k in range(1, n + 1):
             cells = np.argwhere(labels == k) + (oy, ox)
@@ -279,9 +285,9 @@ def build_faces(
                 rt[j, i, 2] = 0.0 if walls[2] and d[1] < 0 else d[1]
                 rt[j, i, 3] = 0.0 if walls[3] and d[1] > 0 else d[1]
 
-    # ---- cells off the domain: push out toward free neighbours (after the terminals, whose
-    # own values set the magnitude next to them)
-    _push_out(domain, rt)
+    # ---- cells off the domain next to the terminals: push out again, from the terminals' values
+    for j0, j1, i0, i1 in boxes:
+        _push_out_box(domain, rt, max(j0 - 1, 0), min(j1 + 2, ny), max(i0 - 1, 0), min(i1 + 2, nx))
     return rt
 
 
@@ -311,9 +317,61 @@ def cells_of(m: BoolArray, room: int = 64) -> tuple[IntArray, IntArray]:
     return iy[:n], ix[:n]
 
 
+@jit_inline
+def _mag(rt: FloatArray, Fx: FloatArray, Fy: FloatArray, fluxes: bool, j: int, i: int) -> float:
+    """The largest face magnitude of domain cell (j, i): of its face fluxes (``fluxes``, the values
+    :func:`_fill_push` gives it) or of its values in ``rt``."""
+    if fluxes:
+        m: float = max(max(abs(Fx[j, i]), abs(Fx[j, i + 1])), max(abs(Fy[j, i]), abs(Fy[j + 1, i])))
+        return m
+    m = max(max(abs(rt[j, i, 0]), abs(rt[j, i, 1])), max(abs(rt[j, i, 2]), abs(rt[j, i, 3])))
+    return m
+
+
+@jit_inline
+def _push_cell(domain: BoolArray, rt: FloatArray, Fx: FloatArray, Fy: FloatArray, fluxes: bool, j: int,
+               i: int) -> None:
+    """Cell (j, i) off the domain: toward its free face neighbours with those cells' largest face
+    magnitude (both ways when free on both sides), else toward free diagonal neighbours."""
+    ny, nx = domain.shape
+    wo = i > 0 and domain[j, i - 1]
+    eo = i + 1 < nx and domain[j, i + 1]
+    so = j > 0 and domain[j - 1, i]
+    no = j + 1 < ny and domain[j + 1, i]
+    mw = _mag(rt, Fx, Fy, fluxes, j, i - 1) if wo else 0.0
+    me = _mag(rt, Fx, Fy, fluxes, j, i + 1) if eo else 0.0
+    ms = _mag(rt, Fx, Fy, fluxes, j - 1, i) if so else 0.0
+    mn = _mag(rt, Fx, Fy, fluxes, j + 1, i) if no else 0.0
+    if wo or eo or so or no:
+        rt[j, i, 0] = -mw if wo else me
+        rt[j, i, 1] = me if eo else -mw
+        rt[j, i, 2] = -ms if so else mn
+        rt[j, i, 3] = mn if no else -ms
+        if not (wo or eo):
+            rt[j, i, 0] = rt[j, i, 1] = 0.0
+        if not (so or no):
+            rt[j, i, 2] = rt[j, i, 3] = 0.0
+        return
+    sx = 0.0
+    sy = 0.0
+    md = 0.0
+    for dy in (-1, 1):
+        for dx in (-1, 1):
+            jj, ii = j + dy, i + dx
+            if 0 <= jj < ny and 0 <= ii < nx and domain[jj, ii]:
+                sx += dx
+                sy += dy
+                md = max(md, _mag(rt, Fx, Fy, fluxes, jj, ii))
+    ux = md * np.sign(sx)
+    uy = md * np.sign(sy)
+    rt[j, i, 0] = rt[j, i, 1] = ux
+    rt[j, i, 2] = rt[j, i, 3] = uy
+
+
 @jit
-def _fill_faces(Fx: FloatArray, Fy: FloatArray, domain: BoolArray, rt: FloatArray) -> None:
-    """The shared face values of every domain cell; 0 and no kink elsewhere (one pass)."""
+def _fill_push(Fx: FloatArray, Fy: FloatArray, domain: BoolArray, rt: FloatArray) -> None:
+    """One pass: the shared face values of every domain cell, the push-out of every cell off the
+    domain from its neighbours' shared values, no kink anywhere."""
     ny, nx = domain.shape
     for j in range(ny):
         for i in range(nx):
@@ -321,57 +379,18 @@ def _fill_faces(Fx: FloatArray, Fy: FloatArray, domain: BoolArray, rt: FloatArra
                 rt[j, i, 0], rt[j, i, 1] = Fx[j, i], Fx[j, i + 1]
                 rt[j, i, 2], rt[j, i, 3] = Fy[j, i], Fy[j + 1, i]
             else:
-                rt[j, i, 0] = rt[j, i, 1] = rt[j, i, 2] = rt[j, i, 3] = 0.0
+                _push_cell(domain, rt, Fx, Fy, True, j, i)
             rt[j, i, 4] = rt[j, i, 5] = NO_KINK
 
 
 @jit
-def _cell_mag(rt: FloatArray, j: int, i: int) -> float:
-    m: float = max(max(abs(rt[j, i, 0]), abs(rt[j, i, 1])), max(abs(rt[j, i, 2]), abs(rt[j, i, 3])))
-    return m
-
-
-@jit
-def _push_out(domain: BoolArray, rt: FloatArray) -> None:
-    """Cells off the domain: toward their free face neighbours with those cells' largest face
-    magnitude (both ways when free on both sides), else toward free diagonal neighbours."""
-    ny, nx = domain.shape
-    for j in range(ny):
-        for i in range(nx):
-            if domain[j, i]:
-                continue
-            wo = i > 0 and domain[j, i - 1]
-            eo = i + 1 < nx and domain[j, i + 1]
-            so = j > 0 and domain[j - 1, i]
-            no = j + 1 < ny and domain[j + 1, i]
-            mw = _cell_mag(rt, j, i - 1) if wo else 0.0
-            me = _cell_mag(rt, j, i + 1) if eo else 0.0
-            ms = _cell_mag(rt, j - 1, i) if so else 0.0
-            mn = _cell_mag(rt, j + 1, i) if no else 0.0
-            if wo or eo or so or no:
-                rt[j, i, 0] = -mw if wo else me
-                rt[j, i, 1] = me if eo else -mw
-                rt[j, i, 2] = -ms if so else mn
-                rt[j, i, 3] = mn if no else -ms
-                if not (wo or eo):
-                    rt[j, i, 0] = rt[j, i, 1] = 0.0
-                if not (so or no):
-                    rt[j, i, 2] = rt[j, i, 3] = 0.0
-                continue
-            sx = 0.0
-            sy = 0.0
-            md = 0.0
-            for dy in (-1, 1):
-                for dx in (-1, 1):
-                    jj, ii = j + dy, i + dx
-                    if 0 <= jj < ny and 0 <= ii < nx and domain[jj, ii]:
-                        sx += dx
-                        sy += dy
-                        md = max(md, _cell_mag(rt, jj, ii))
-            ux = md * np.sign(sx)
-            uy = md * np.sign(sy)
-            rt[j, i, 0] = rt[j, i, 1] = ux
-            rt[j, i, 2] = rt[j, i, 3] = uy
+def _push_out_box(domain: BoolArray, rt: FloatArray, j0: int, j1: int, i0: int, i1: int) -> None:
+    """The push-out of the cells off the domain in rows ``j0:j1``, columns ``i0:i1``, from their
+    neighbours' values in ``rt``."""
+    for j in range(j0, j1):
+        for i in range(i0, i1):
+            if not domain[j, i]:
+                _push_cell(domain, rt, rt[:, :, 0], rt[:, :, 0], False, j, i)  # no fluxes read
 
 
 @jit

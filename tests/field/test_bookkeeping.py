@@ -21,7 +21,16 @@ from hpfviz.field.guidance import FieldStats, LazyStats, replace_stats
 from hpfviz.field.linear import _warm_guess
 from hpfviz.field.problem import build_problem, interior_faces, reachable
 from hpfviz.field.replan import Replanner, goal_domain, goal_reachable, plan_mask, terminal_cells
-from hpfviz.field.sampling import all_finite, cells_of, centre_values, centre_values_min, face_flux, rest_point
+from hpfviz.field.sampling import (
+    _push_out_box,
+    all_finite,
+    build_faces,
+    cells_of,
+    centre_values,
+    centre_values_min,
+    face_flux,
+    rest_point,
+)
 
 
 def labelled_reachable(free: np.ndarray, seeds: np.ndarray) -> np.ndarray:
@@ -333,3 +342,25 @@ def field_solved():
     blocked[5:30, 12] = blocked[20, 12:35] = True
     blocked[34:, 30] = True  # a pocket: flat cells
     return solve(blocked, grid, (0.35, 0.35), (3.65, 3.65), terminal_radius=0.1)
+
+
+@given(st.integers(0, 2**32 - 1))
+@settings(max_examples=200, deadline=None)
+@example(0)
+def test_faces_pushed_out_around_the_terminals_only_equal_a_full_push_out_after_them(seed):
+    """``build_faces`` pushes the cells off the domain out in its first pass and again only around
+    the terminal cells after setting their values: a push-out of the whole grid afterwards (from
+    the final values everywhere) changes nothing."""
+    rng = np.random.default_rng(seed)
+    ny, nx = int(rng.integers(2, 25)), int(rng.integers(2, 25))
+    dom = rng.random((ny, nx)) < rng.uniform(0.3, 1.0)
+    Fx, Fy = rng.normal(size=(ny, nx + 1)), rng.normal(size=(ny + 1, nx))
+    src, goal_cells = rng.random((ny, nx)) < 0.1, rng.random((ny, nx)) < 0.05
+    goal = (float(rng.uniform(0, nx * 0.1)), float(rng.uniform(0, ny * 0.1)))
+    rt = build_faces(Fx, Fy, dom, src, goal_cells, goal, 0.1)
+    again = rt.copy()
+    _push_out_box(dom, again, 0, ny, 0, nx)
+    np.testing.assert_array_equal(again, rt)
+    assert np.array_equal(np.signbit(again), np.signbit(rt))
+    plain = dom & ~goal_cells & ~src  # ordinary domain cells carry their shared face values
+    np.testing.assert_array_equal(rt[plain][:, :4], np.stack([Fx[:, :-1], Fx[:, 1:], Fy[:-1], Fy[1:]], -1)[plain])

@@ -60,8 +60,8 @@ def _dilate(D: U8Array, r: int, tmp: U8Array, out: U8Array) -> None:
     """``out`` = ``D`` (0/1) grown by ``r`` cells in every direction (8-connected: the
     (2r+1)^2 square around each set cell, clipped to the grid); ``tmp`` scratch.  Separable:
     along each row a cell is set when the nearest set cell before or after it is at most ``r``
-    away; then along the columns by a running count of the set cells in the window of 2r+1 rows
-    (a loop over contiguous rows, which vectorises).  ``O(ny nx)`` whatever ``D`` holds."""
+    away; then along the columns by a running count per column of the set cells in the window of
+    2r+1 rows, updated row by row.  ``O(ny nx)`` whatever ``D`` holds."""
     ny, nx = D.shape
     far = nx + r + 1
     for j in range(ny):

@@ -229,26 +229,6 @@ def _magnitudes(g: FloatArray, m: BoolArray, out: FloatArray) -> None:
                 n += 1
 
 
-@jit
-def _min_magnitude_kernel(g: FloatArray, m: BoolArray) -> tuple[float, int]:
-    lo = np.inf
-    zeros = 0
-    for j in range(m.shape[0]):
-        for i in range(m.shape[1]):
-            if m[j, i]:
-                v = np.sqrt(g[j, i, 0] * g[j, i, 0] + g[j, i, 1] * g[j, i, 1])
-                lo = min(lo, v)
-                zeros += v == 0.0
-    return lo, zeros
-
-
-def _min_magnitude(g: FloatArray, m: BoolArray) -> tuple[float, int]:
-    """(min |g|, cells with |g| = 0) over the cells of mask ``m``: :func:`magnitudes` without
-    the array."""
-    lo, zeros = _min_magnitude_kernel(np.ascontiguousarray(g), np.ascontiguousarray(m))
-    return float(lo), int(zeros)
-
-
 def magnitudes(g: FloatArray, m: BoolArray) -> FloatArray:
     """|g| over the cells of mask ``m`` (row-major), one compiled pass (``norm(g[m], axis=1)``
     copies the vectors first)."""

@@ -119,9 +119,8 @@ class Replanner:
         self._mask: BoolGrid = np.asarray(field.blocked if mask is None else mask, dtype=bool).copy()
         self.hierarchy = HierarchyCache()
         self.remedy = RemedyCache()
-        grid = field.grid
-        self._goal_cells = terminal_cells(grid, self.goal, self.radius)
-        self._goal_disk = disk_cells(grid, self.goal, self.radius)
+        self._goal_key: tuple[tuple[float, float], float] | None = None
+        self._goal_cells = self._goal_disk = np.zeros((0, 0), dtype=bool)
 
     @property
     def field(self) -> Field:
@@ -144,6 +143,10 @@ class Replanner:
         grid = self._field.grid
         blocked = np.asarray(blocked, dtype=bool)
         self._mask = blocked.copy()
+        if self._goal_key != (self.goal, self.radius):  # the goal's cells, kept while goal and radius are
+            self._goal_key = (self.goal, self.radius)
+            self._goal_cells = terminal_cells(grid, self.goal, self.radius)
+            self._goal_disk = disk_cells(grid, self.goal, self.radius)
         mask = _cleared(blocked, self._goal_cells, grid, start)
         domain = _domain(~mask, self._goal_cells, self._goal_disk, terminal_cells(grid, start, self.radius))
         if domain is None:

@@ -29,47 +29,52 @@ from ._jit import jit
 from ._types import BoolArray, FloatArray, IntArray, PointLike
 from .grid import Grid, disk_cells
 
+U8Array = npt.NDArray[np.uint8]
+
 WALL_VALUE = 1.0
 """Dirichlet value of blocked cells and of the outside of the world (Connolly)."""
 
 
 @jit
-def _flood(free: BoolArray, seeds: BoolArray, out: BoolArray) -> None:
-    """Mark in ``out`` (all False on entry) the cells of ``free`` 4-connected to a free seed: a
-    scanline fill (each popped cell fills its whole free run of the row, which pushes one cell
-    per free run it touches in the rows above and below)."""
-    ny, nx = free.shape
+def _flood(state: U8Array, seeds: BoolArray, out: BoolArray) -> None:
+    """Mark in ``out`` (all False on entry) the cells 4-connected to a seed through cells of
+    ``state`` 1 (the free cells, a copy: the fill sets each cell it reaches to 0), by a scanline
+    fill: each popped cell fills its whole open run of the row, which pushes one cell per open
+    run it touches in the rows above and below."""
+    ny, nx = state.shape
     # a filled run pushes at most one cell per run of each neighbouring row segment it spans,
     # and the runs of one row are disjoint: at most 2 ny nx pushes beyond the seeds
     stack = np.empty(3 * ny * nx, dtype=np.int32)
     top = 0
     for j in range(ny):
         for i in range(nx):
-            if seeds[j, i] and free[j, i]:
+            if seeds[j, i] and state[j, i]:
                 stack[top] = j * nx + i
                 top += 1
     while top > 0:
         top -= 1
-        j, i = stack[top] // nx, stack[top] % nx
-        if out[j, i]:
+        j = stack[top] // nx
+        i = stack[top] - j * nx
+        if not state[j, i]:
             continue
         lo = i
-        while lo > 0 and free[j, lo - 1] and not out[j, lo - 1]:
+        while lo > 0 and state[j, lo - 1]:
             lo -= 1
         hi = i
-        while hi < nx - 1 and free[j, hi + 1] and not out[j, hi + 1]:
+        while hi < nx - 1 and state[j, hi + 1]:
             hi += 1
         for k in range(lo, hi + 1):
+            state[j, k] = 0
             out[j, k] = True
         for jn in (j - 1, j + 1):
             if jn < 0 or jn >= ny:
                 continue
             k = lo
             while k <= hi:
-                if free[jn, k] and not out[jn, k]:
+                if state[jn, k]:
                     stack[top] = jn * nx + k
                     top += 1
-                    while k <= hi and free[jn, k] and not out[jn, k]:
+                    while k <= hi and state[jn, k]:
                         k += 1
                 else:
                     k += 1
@@ -79,9 +84,9 @@ def reachable(free: BoolArray, seeds: BoolArray) -> BoolArray:
     """Cells of ``free (ny, nx)`` 4-connected to any cell of ``seeds (ny, nx)`` (bool): one
     compiled flood fill from the free seeds (the union of the 4-connected components of ``free``
     that hold a seed)."""
-    free = np.ascontiguousarray(free, dtype=np.bool_)
-    out = np.zeros(free.shape, dtype=np.bool_)
-    _flood(free, np.ascontiguousarray(seeds, dtype=np.bool_), out)
+    state = np.array(free, dtype=np.bool_, order="C").view(np.uint8)
+    out = np.zeros(state.shape, dtype=np.bool_)
+    _flood(state, np.ascontiguousarray(seeds, dtype=np.bool_), out)
     return out
 
 

@@ -28,6 +28,7 @@ from hpfviz.field.sampling import (
     cells_of,
     centre_values,
     centre_values_min,
+    face_differences,
     face_flux,
     rest_point,
 )
@@ -42,7 +43,7 @@ def labelled_reachable(free: np.ndarray, seeds: np.ndarray) -> np.ndarray:
 
 
 def random_mask(rng: np.random.Generator, ny: int, nx: int) -> np.ndarray:
-    """Random blocks plus random thin walls: many components, spirals and dead ends."""
+    """Random blocked cells plus random straight walls: many components and dead ends."""
     m = rng.random((ny, nx)) < rng.uniform(0.2, 0.6)
     for _ in range(int(rng.integers(0, 4))):
         j, i = int(rng.integers(0, ny)), int(rng.integers(0, nx))
@@ -62,8 +63,10 @@ def test_flood_fill_equals_the_labelled_components(seed, ny, nx):
     rng = np.random.default_rng(seed)
     free = ~random_mask(rng, ny, nx)
     seeds = rng.random((ny, nx)) < rng.uniform(0.0, 0.1)
+    before = free.copy()
     got = reachable(free, seeds)
     assert got.dtype == bool and got.shape == free.shape
+    np.testing.assert_array_equal(free, before)  # the fill works on a copy
     np.testing.assert_array_equal(got, labelled_reachable(free, seeds))
 
 
@@ -364,3 +367,23 @@ def test_faces_pushed_out_around_the_terminals_only_equal_a_full_push_out_after_
     assert np.array_equal(np.signbit(again), np.signbit(rt))
     plain = dom & ~goal_cells & ~src  # ordinary domain cells carry their shared face values
     np.testing.assert_array_equal(rt[plain][:, :4], np.stack([Fx[:, :-1], Fx[:, 1:], Fy[:-1], Fy[1:]], -1)[plain])
+
+
+@given(st.integers(0, 2**32 - 1))
+@settings(max_examples=100, deadline=None)
+def test_neumann_face_fluxes_equal_the_differences_over_minus_h(seed):
+    """The one-pass Neumann flux is the face difference divided by -h, rounding for rounding
+    (signed zeros included)."""
+    rng = np.random.default_rng(seed)
+    ny, nx = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+    V = rng.random((ny, nx))
+    dom = rng.random((ny, nx)) < 0.8
+    V[~dom] = np.nan
+    cx = rng.random((ny, nx + 1)) * (rng.random((ny, nx + 1)) < 0.9)
+    cy = rng.random((ny + 1, nx))
+    h = float(rng.uniform(0.01, 1.0))
+    dx, dy = face_differences(V, dom, cx, cy, 0.0, 1.0)
+    Fx, Fy = face_flux(V, dom, cx, cy, h)
+    for got, want in ((Fx, dx / -h), (Fy, dy / -h)):
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(np.signbit(got), np.signbit(want))

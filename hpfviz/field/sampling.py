@@ -44,7 +44,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._jit import jit, jit_inline
-from ._types import BoolArray, FloatArray, PointLike
+from ._types import BoolArray, FloatArray, IntArray, PointLike
 
 NO_KINK = -1.0
 """``zx``/``zy`` of a cell without the goal point: the components are plain linear."""
@@ -55,11 +55,36 @@ KINK_MARGIN = 0.25
 def rest_point(rt: FloatArray, h: float, goal: PointLike) -> tuple[float, float]:
     """The rest point (x, y) [m] of the guidance: the goal point, moved at most a quarter cell
     into its cell when it lies near a face (:func:`build_faces`)."""
-    kink = np.argwhere(rt[..., 4] >= 0.0)
-    if not len(kink):
+    k = int(_first_kink(np.ascontiguousarray(rt, dtype=float)))
+    if k < 0:
         return float(goal[0]), float(goal[1])
-    j, i = kink[0]
+    j, i = divmod(k, rt.shape[1])
     return float((i + rt[j, i, 4]) * h), float((j + rt[j, i, 5]) * h)
+
+
+@jit
+def _first_kink(rt: FloatArray) -> int:
+    """Row-major number ``j nx + i`` of the first cell whose ``zx`` is not :data:`NO_KINK` (>= 0), else -1."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    for j in range(ny):
+        for i in range(nx):
+            if rt[j, i, 4] >= 0.0:
+                k: int = j * nx + i
+                return k
+    return -1
+
+
+@jit
+def _finite(a: FloatArray) -> bool:
+    ok = True
+    for k in range(a.size):
+        ok &= np.isfinite(a[k])
+    return ok
+
+
+def all_finite(a: FloatArray) -> bool:
+    """Whether every value of the float array ``a`` is finite (``np.isfinite(a).all()`` without its mask)."""
+    return bool(_finite(np.ascontiguousarray(a, dtype=float).reshape(-1)))
 
 
 def face_differences(
@@ -129,10 +154,39 @@ def face_flux(
     ``Fx[iy, ix]`` is the face between cells ``(iy, ix-1)`` and ``(iy, ix)`` (columns 0 and nx
     are the world's outer faces), ``Fx = -c (V[iy, ix] - V[iy, ix-1]) / h``.  Faces to cells off
     the domain are walls: 0 for Neumann (``wall_c = 0``), the Dirichlet ghost value otherwise."""
-    dx, dy = face_differences(V, domain, cx, cy, wall_c, wall_value)
-    dx /= -h  # -dx / h, in place
-    dy /= -h
-    return dx, dy
+    if wall_c:
+        dx, dy = face_differences(V, domain, cx, cy, wall_c, wall_value)
+        dx /= -h  # -dx / h, in place
+        dy /= -h
+        return dx, dy
+    ny, nx = V.shape
+    Fx, Fy = np.empty((ny, nx + 1)), np.empty((ny + 1, nx))
+    _interior_fluxes(np.ascontiguousarray(V, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                     np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float), -h, Fx, Fy)
+    return Fx, Fy
+
+
+@jit
+def _interior_fluxes(V: FloatArray, domain: BoolArray, cx: FloatArray, cy: FloatArray, mh: float, Fx: FloatArray,
+                     Fy: FloatArray) -> None:
+    """The Neumann :func:`face_flux`: the differences of :func:`_interior_differences` divided by
+    ``mh`` = -h, in the same pass (the same two roundings as the difference and then the division)."""
+    ny, nx = V.shape
+    for j in range(ny):
+        Fx[j, 0] = 0.0 / mh
+        Fx[j, nx] = 0.0 / mh
+        for i in range(1, nx):
+            a = V[j, i] if domain[j, i] else 0.0
+            b = V[j, i - 1] if domain[j, i - 1] else 0.0
+            Fx[j, i] = cx[j, i] * (a - b) / mh
+    for i in range(nx):
+        Fy[0, i] = 0.0 / mh
+        Fy[ny, i] = 0.0 / mh
+    for j in range(1, ny):
+        for i in range(nx):
+            a = V[j, i] if domain[j, i] else 0.0
+            b = V[j - 1, i] if domain[j - 1, i] else 0.0
+            Fy[j, i] = cy[j, i] * (a - b) / mh
 
 
 def build_faces(
@@ -147,13 +201,18 @@ def build_faces(
     domain = np.ascontiguousarray(domain, dtype=np.bool_)
     ny, nx = domain.shape
     rt = np.empty((ny, nx, 6))
-    _fill_faces(np.ascontiguousarray(Fx, dtype=float), np.ascontiguousarray(Fy, dtype=float), domain, rt)
+    # the cells off the domain are pushed out toward their free neighbours; the neighbours are
+    # final here but for the terminal cells below, whose own values set the magnitude next to them:
+    # around those (their bounding boxes grown by one cell) the push-out is done again after them
+    _fill_push(np.ascontiguousarray(Fx, dtype=float), np.ascontiguousarray(Fy, dtype=float), domain, rt)
+    boxes: list[tuple[int, int, int, int]] = []
 
     # ---- goal cells: inflow on open faces, the mean inflow toward the goal elsewhere
     goal_cells = goal_cells & domain
     if goal_cells.any():
         gx, gy = float(goal[0]), float(goal[1])
-        iy, ix = np.nonzero(goal_cells)
+        iy, ix = cells_of(goal_cells)
+        boxes.append((int(iy.min()), int(iy.max()), int(ix.min()), int(ix.max())))
 
         def rest(j: int, i: int) -> bool:  # a domain cell that is not a goal cell
             return 0 <= j < ny and 0 <= i < nx and domain[j, i] and not goal_cells[j, i]
@@ -202,8 +261,9 @@ def build_faces(
     # ---- source cells: one launch vector per 4-connected component
     src = source_cells & domain & ~goal_cells
     if src.any():
-        sy, sx = np.nonzero(src)  # a few cells: work in their bounding box
+        sy, sx = cells_of(src)  # a few cells: work in their bounding box
         oy, ox = int(sy.min()), int(sx.min())
+        boxes.append((oy, int(sy.max()), ox, int(sx.max())))
         labels, n = ndimage.label(src[oy : sy.max() + 1, ox : sx.max() + 1])
         for k in range(1, n + 1):
             cells = np.argwhere(labels == k) + (oy, ox)
@@ -225,15 +285,93 @@ def build_faces(
                 rt[j, i, 2] = 0.0 if walls[2] and d[1] < 0 else d[1]
                 rt[j, i, 3] = 0.0 if walls[3] and d[1] > 0 else d[1]
 
-    # ---- cells off the domain: push out toward free neighbours (after the terminals, whose
-    # own values set the magnitude next to them)
-    _push_out(domain, rt)
+    # ---- cells off the domain next to the terminals: push out again, from the terminals' values
+    for j0, j1, i0, i1 in boxes:
+        _push_out_box(domain, rt, max(j0 - 1, 0), min(j1 + 2, ny), max(i0 - 1, 0), min(i1 + 2, nx))
     return rt
 
 
 @jit
-def _fill_faces(Fx: FloatArray, Fy: FloatArray, domain: BoolArray, rt: FloatArray) -> None:
-    """The shared face values of every domain cell; 0 and no kink elsewhere (one pass)."""
+def _cells(m: BoolArray, iy: IntArray, ix: IntArray) -> int:
+    """The cells of ``m`` in row-major order into ``iy``, ``ix`` (long enough); returns their number."""
+    n = 0
+    for j in range(m.shape[0]):
+        for i in range(m.shape[1]):
+            if m[j, i]:
+                if n < iy.size:
+                    iy[n] = j
+                    ix[n] = i
+                n += 1
+    return n
+
+
+def cells_of(m: BoolArray, room: int = 64) -> tuple[IntArray, IntArray]:
+    """``np.nonzero(m)`` of a 2-D bool mask ``m`` with few cells (a terminal set), by one compiled
+    scan (a second one when it holds more than ``room``)."""
+    m = np.ascontiguousarray(m, dtype=np.bool_)
+    iy, ix = np.empty(room, dtype=np.int64), np.empty(room, dtype=np.int64)
+    n = _cells(m, iy, ix)
+    if n > room:
+        iy, ix = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        _cells(m, iy, ix)
+    return iy[:n], ix[:n]
+
+
+@jit_inline
+def _mag(rt: FloatArray, Fx: FloatArray, Fy: FloatArray, fluxes: bool, j: int, i: int) -> float:
+    """The largest face magnitude of domain cell (j, i): of its face fluxes (``fluxes``, the values
+    :func:`_fill_push` gives it) or of its values in ``rt``."""
+    if fluxes:
+        m: float = max(max(abs(Fx[j, i]), abs(Fx[j, i + 1])), max(abs(Fy[j, i]), abs(Fy[j + 1, i])))
+        return m
+    m = max(max(abs(rt[j, i, 0]), abs(rt[j, i, 1])), max(abs(rt[j, i, 2]), abs(rt[j, i, 3])))
+    return m
+
+
+@jit_inline
+def _push_cell(domain: BoolArray, rt: FloatArray, Fx: FloatArray, Fy: FloatArray, fluxes: bool, j: int,
+               i: int) -> None:
+    """Cell (j, i) off the domain: toward its free face neighbours with those cells' largest face
+    magnitude (both ways when free on both sides), else toward free diagonal neighbours."""
+    ny, nx = domain.shape
+    wo = i > 0 and domain[j, i - 1]
+    eo = i + 1 < nx and domain[j, i + 1]
+    so = j > 0 and domain[j - 1, i]
+    no = j + 1 < ny and domain[j + 1, i]
+    mw = _mag(rt, Fx, Fy, fluxes, j, i - 1) if wo else 0.0
+    me = _mag(rt, Fx, Fy, fluxes, j, i + 1) if eo else 0.0
+    ms = _mag(rt, Fx, Fy, fluxes, j - 1, i) if so else 0.0
+    mn = _mag(rt, Fx, Fy, fluxes, j + 1, i) if no else 0.0
+    if wo or eo or so or no:
+        rt[j, i, 0] = -mw if wo else me
+        rt[j, i, 1] = me if eo else -mw
+        rt[j, i, 2] = -ms if so else mn
+        rt[j, i, 3] = mn if no else -ms
+        if not (wo or eo):
+            rt[j, i, 0] = rt[j, i, 1] = 0.0
+        if not (so or no):
+            rt[j, i, 2] = rt[j, i, 3] = 0.0
+        return
+    sx = 0.0
+    sy = 0.0
+    md = 0.0
+    for dy in (-1, 1):
+        for dx in (-1, 1):
+            jj, ii = j + dy, i + dx
+            if 0 <= jj < ny and 0 <= ii < nx and domain[jj, ii]:
+                sx += dx
+                sy += dy
+                md = max(md, _mag(rt, Fx, Fy, fluxes, jj, ii))
+    ux = md * np.sign(sx)
+    uy = md * np.sign(sy)
+    rt[j, i, 0] = rt[j, i, 1] = ux
+    rt[j, i, 2] = rt[j, i, 3] = uy
+
+
+@jit
+def _fill_push(Fx: FloatArray, Fy: FloatArray, domain: BoolArray, rt: FloatArray) -> None:
+    """One pass: the shared face values of every domain cell, the push-out of every cell off the
+    domain from its neighbours' shared values, no kink anywhere."""
     ny, nx = domain.shape
     for j in range(ny):
         for i in range(nx):
@@ -241,57 +379,18 @@ def _fill_faces(Fx: FloatArray, Fy: FloatArray, domain: BoolArray, rt: FloatArra
                 rt[j, i, 0], rt[j, i, 1] = Fx[j, i], Fx[j, i + 1]
                 rt[j, i, 2], rt[j, i, 3] = Fy[j, i], Fy[j + 1, i]
             else:
-                rt[j, i, 0] = rt[j, i, 1] = rt[j, i, 2] = rt[j, i, 3] = 0.0
+                _push_cell(domain, rt, Fx, Fy, True, j, i)
             rt[j, i, 4] = rt[j, i, 5] = NO_KINK
 
 
 @jit
-def _cell_mag(rt: FloatArray, j: int, i: int) -> float:
-    m: float = max(max(abs(rt[j, i, 0]), abs(rt[j, i, 1])), max(abs(rt[j, i, 2]), abs(rt[j, i, 3])))
-    return m
-
-
-@jit
-def _push_out(domain: BoolArray, rt: FloatArray) -> None:
-    """Cells off the domain: toward their free face neighbours with those cells' largest face
-    magnitude (both ways when free on both sides), else toward free diagonal neighbours."""
-    ny, nx = domain.shape
-    for j in range(ny):
-        for i in range(nx):
-            if domain[j, i]:
-                continue
-            wo = i > 0 and domain[j, i - 1]
-            eo = i + 1 < nx and domain[j, i + 1]
-            so = j > 0 and domain[j - 1, i]
-            no = j + 1 < ny and domain[j + 1, i]
-            mw = _cell_mag(rt, j, i - 1) if wo else 0.0
-            me = _cell_mag(rt, j, i + 1) if eo else 0.0
-            ms = _cell_mag(rt, j - 1, i) if so else 0.0
-            mn = _cell_mag(rt, j + 1, i) if no else 0.0
-            if wo or eo or so or no:
-                rt[j, i, 0] = -mw if wo else me
-                rt[j, i, 1] = me if eo else -mw
-                rt[j, i, 2] = -ms if so else mn
-                rt[j, i, 3] = mn if no else -ms
-                if not (wo or eo):
-                    rt[j, i, 0] = rt[j, i, 1] = 0.0
-                if not (so or no):
-                    rt[j, i, 2] = rt[j, i, 3] = 0.0
-                continue
-            sx = 0.0
-            sy = 0.0
-            md = 0.0
-            for dy in (-1, 1):
-                for dx in (-1, 1):
-                    jj, ii = j + dy, i + dx
-                    if 0 <= jj < ny and 0 <= ii < nx and domain[jj, ii]:
-                        sx += dx
-                        sy += dy
-                        md = max(md, _cell_mag(rt, jj, ii))
-            ux = md * np.sign(sx)
-            uy = md * np.sign(sy)
-            rt[j, i, 0] = rt[j, i, 1] = ux
-            rt[j, i, 2] = rt[j, i, 3] = uy
+def _push_out_box(domain: BoolArray, rt: FloatArray, j0: int, j1: int, i0: int, i1: int) -> None:
+    """The push-out of the cells off the domain in rows ``j0:j1``, columns ``i0:i1``, from their
+    neighbours' values in ``rt``."""
+    for j in range(j0, j1):
+        for i in range(i0, i1):
+            if not domain[j, i]:
+                _push_cell(domain, rt, rt[:, :, 0], rt[:, :, 0], False, j, i)  # no fluxes read
 
 
 @jit
@@ -321,6 +420,62 @@ def sample_faces(rt: FloatArray, h: float, points: npt.ArrayLike) -> FloatArray:
     j = np.minimum(fy.astype(np.int64), ny - 1)
     c = rt[j, i]
     return np.column_stack([_axis_np(c[:, 0], c[:, 1], c[:, 4], fx - i), _axis_np(c[:, 2], c[:, 3], c[:, 5], fy - j)])
+
+
+@jit
+def _centres_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray, out: FloatArray) -> tuple[float, int, int]:
+    """:func:`_centres`, and over the cells of ``domain`` off ``goal_cells`` (row-major) the min
+    of ``|out|``, the cells where it is 0, and their number."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    lo = np.inf
+    zeros = 0
+    n = 0
+    for j in range(ny):
+        for i in range(nx):
+            out[j, i, 0] = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
+            out[j, i, 1] = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
+            if domain[j, i] and not goal_cells[j, i]:
+                v = np.sqrt(out[j, i, 0] * out[j, i, 0] + out[j, i, 1] * out[j, i, 1])
+                lo = min(lo, v)
+                zeros += v == 0.0
+                n += 1
+    return lo, zeros, n
+
+
+def centre_values_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[FloatArray, float, int]:
+    """``(centre_values(rt), min |value|, cells of value 0)`` with the min and the count over the
+    ``domain`` cells off ``goal_cells`` (``(0.0, 1)`` when there are none), in one compiled pass."""
+    out = np.empty(rt.shape[:2] + (2,))
+    lo, zeros, n = _centres_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                                np.ascontiguousarray(goal_cells, dtype=np.bool_), out)
+    return (out, float(lo), int(zeros)) if n else (out, 0.0, 1)
+
+
+@jit
+def _descent_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[float, int, int]:
+    """The min, zeros and count of :func:`_centres_min` without the centre values stored."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    lo = np.inf
+    zeros = 0
+    n = 0
+    for j in range(ny):
+        for i in range(nx):
+            if domain[j, i] and not goal_cells[j, i]:
+                gx = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
+                gy = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
+                v = np.sqrt(gx * gx + gy * gy)
+                lo = min(lo, v)
+                zeros += v == 0.0
+                n += 1
+    return lo, zeros, n
+
+
+def descent_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[float, int]:
+    """``centre_values_min(rt, domain, goal_cells)[1:]``: (min |centre value|, cells where it is 0)
+    over the ``domain`` cells off ``goal_cells``, without the values."""
+    lo, zeros, n = _descent_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                                np.ascontiguousarray(goal_cells, dtype=np.bool_))
+    return (float(lo), int(zeros)) if n else (0.0, 1)
 
 
 def centre_values(rt: FloatArray) -> FloatArray:

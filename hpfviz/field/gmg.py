@@ -38,8 +38,9 @@ import scipy.sparse as sp
 
 from ._jit import jit, jit_inline
 from ._types import BoolArray, Float32Array, FloatArray, IntArray, Progress
-from .gmg_fine import PackedFine, PackedLevel, pcg_packed
+from .gmg_fine import PackedFine, PackedLevel, pack, pcg_packed, unpack
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
+from .gmg_last import PackedLast
 from .pcg import CGOps, cg_iterate
 from .solvers import SolveExtra
 
@@ -294,9 +295,10 @@ class GMG:
     agg2d: IntArray | None
     coarse_mask: BoolArray
     reused_coarse: bool
+    last: PackedLast | None
 
     def __init__(self, fine: Level, alpha: float = ALPHA, nu: int = NU, packed: bool = True,
-                 reuse: GMG | None = None, max_lu: int | None = None) -> None:
+                 reuse: GMG | None = None, max_lu: int | None = None, packed_last: bool = True) -> None:
         self.levels = [fine]
         while self.levels[-1].m.sum() > COARSEST and min(self.levels[-1].shape) > 2:
             lv = self.levels[-1]
@@ -321,6 +323,13 @@ class GMG:
         self.packed_levels: dict[int, PackedLevel] = {}
         if packed:
             self.packed_levels = {k: PackedLevel(self.levels[k]) for k in range(1, len(self.levels) - 1)}
+        # the last grid level packed too when graph levels lie below it (same arithmetic: the
+        # natural form is kept for the exact solves, which read it, and for general conductances)
+        self.last = None
+        if packed and packed_last and self.graph is not None and self.agg2d is not None and len(self.levels) > 1:
+            lv = self.levels[-1]
+            self.last = PackedLast.build(lv, lv.diag, lv.invd32, self.agg2d,
+                                         reuse=reuse.last if self.reused_coarse and reuse is not None else None)
 
     def _coarse_setup(self, max_lu: int) -> None:
         """Below the last grid level: a dense Cholesky solve when it is small, a sparse LU up to
@@ -398,6 +407,11 @@ class GMG:
         ny, nx = lv.shape
         vp = self._buffer(("vp", k), (ny + 2, nx + 2))  # reused: each result is consumed before the next cycle
         last = k == len(self.levels) - 1
+        if last and self.last is not None:  # natural entry to the packed last level
+            assert self.graph is not None
+            pack(b, self.last.B)
+            unpack(self.last.cycle(self.graph, self.alpha, self.nu), vp[1:-1, 1:-1])
+            return vp
         if last and self.graph is None:
             cm = self.coarse_mask  # the last level's mask, or the one a reused factor was built for
             if self.lu is not None:

@@ -22,7 +22,7 @@ only has to be a good, fixed approximation of A^-1; its rounding at 1e-7 costs n
 from __future__ import annotations
 
 from collections.abc import Hashable, Mapping, Sequence
-from typing import Any, NamedTuple, Protocol, TypeVar, overload
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, TypeVar, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -31,6 +31,10 @@ from ._jit import jit, jit_inline, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
 from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
 from .pcg import CGOps, cg_iterate
+
+if TYPE_CHECKING:
+    from .gmg_graph import GraphHierarchy
+    from .gmg_last import PackedLast
 
 S = TypeVar("S", bound=np.floating[Any])
 Conductances = Float32Array | ByteArray
@@ -56,6 +60,8 @@ class Hierarchy(Protocol):
 
     nu: int
     alpha: float
+    last: PackedLast | None  # the last grid level packed, over graph levels (hpfviz.field.gmg_last)
+    graph: GraphHierarchy | None
 
     @property
     def levels(self) -> Sequence[GridLevel]: ...
@@ -321,6 +327,10 @@ class PackedFine:
         if nxt is not None:  # packed to packed
             residual_restrict_packed(Z, B32, self.code, nxt.B)
             prolong_add_packed(Z, nxt.vcycle_packed(gmg, 1), self.D, gmg.alpha)
+        elif gmg.last is not None and len(gmg.levels) == 2:  # to the packed last level
+            assert gmg.graph is not None
+            residual_restrict_packed(Z, B32, self.code, gmg.last.B)
+            prolong_add_packed(Z, gmg.last.cycle(gmg.graph, gmg.alpha, gmg.nu), self.D, gmg.alpha)
         else:
             rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
             residual_restrict(Z, B32, self.code, rc)
@@ -486,7 +496,8 @@ class PackedLevel:
     def vcycle_packed(self, gmg: Hierarchy, k: int) -> Float32Array:
         """V-cycle from level ``k`` down for the right-hand side in ``self.B``; returns the packed
         correction (``self.X``, valid until the next call).  The transfers to a packed next level
-        stay packed; the last level gets and gives the natural form its solve reads."""
+        stay packed, to the last level too when it is packed (:mod:`hpfviz.field.gmg_last`); a
+        natural last level gets and gives the natural form its solve reads."""
         X = self.X
         if gmg.nu:
             sweep_g_from_zero(X, self.B, self.C, self.D, 0)
@@ -498,6 +509,10 @@ class PackedLevel:
         if nxt is not None:
             residual_restrict_g_packed(X, self.B, self.C, self.G, nxt.B)
             prolong_add_packed(X, nxt.vcycle_packed(gmg, k + 1), self.D, gmg.alpha)
+        elif gmg.last is not None and k + 2 == len(gmg.levels):  # to the packed last level
+            assert gmg.graph is not None
+            residual_restrict_g_packed(X, self.B, self.C, self.G, gmg.last.B)
+            prolong_add_packed(X, gmg.last.cycle(gmg.graph, gmg.alpha, gmg.nu), self.D, gmg.alpha)
         else:
             rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
             residual_restrict_g(X, self.B, self.C, self.G, rc)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import jit, jit_inline
-from ._types import ByteArray, Float32Array, FloatArray
+from ._types import AnyFloatArray, ByteArray, Float32Array, FloatArray
 
 
 @jit_inline
@@ -31,14 +31,15 @@ def residual_row(row: Float32Array, xc: Float32Array, xm: Float32Array, xd: Floa
 
 
 @jit_inline
-def _store_row(acc: FloatArray, Bc: Float32Array, J: int) -> None:
-    """Natural coarse row ``J`` (float64 block sums) -> its packed float32 slots."""
+def _store_row(acc: FloatArray, Bc: AnyFloatArray, J: int) -> None:
+    """Natural coarse row ``J`` (float64 block sums) -> its packed slots, rounded once to the
+    dtype of ``Bc`` (float32 for a packed coarse level, float64 for the last level)."""
     for i in range(acc.shape[0]):
-        Bc[(i + J) & 1, J + 1, i // 2 + 1] = np.float32(acc[i])
+        Bc[(i + J) & 1, J + 1, i // 2 + 1] = acc[i]
 
 
 @jit
-def residual_restrict_packed(X: Float32Array, B: Float32Array, code: ByteArray, Bc: Float32Array) -> None:
+def residual_restrict_packed(X: Float32Array, B: Float32Array, code: ByteArray, Bc: AnyFloatArray) -> None:
     """The fine level's :func:`~hpfviz.field.gmg_fine.residual_restrict` into the packed coarse
     right-hand side ``Bc`` (its halo untouched)."""
     ny = X.shape[1] - 2
@@ -59,7 +60,7 @@ def residual_restrict_packed(X: Float32Array, B: Float32Array, code: ByteArray, 
 
 @jit
 def residual_restrict_g_packed(X: Float32Array, B: Float32Array, C: Float32Array | ByteArray, G: Float32Array,
-                               Bc: Float32Array) -> None:
+                               Bc: AnyFloatArray) -> None:
     """A packed coarse level's :func:`~hpfviz.field.gmg_fine.residual_restrict_g` into the packed
     right-hand side ``Bc`` of the next level."""
     ny = X.shape[1] - 2
@@ -82,15 +83,16 @@ def residual_restrict_g_packed(X: Float32Array, B: Float32Array, C: Float32Array
 
 
 @jit
-def prolong_add_packed(X: Float32Array, Xc: Float32Array, D: Float32Array, alpha: float) -> None:
-    """:func:`~hpfviz.field.gmg_fine.prolong_add` from the packed coarse correction ``Xc``."""
+def prolong_add_packed(X: Float32Array, Xc: AnyFloatArray, D: Float32Array, alpha: float) -> None:
+    """:func:`~hpfviz.field.gmg_fine.prolong_add` from the packed coarse correction ``Xc``
+    (float32, or the last level's float64: rounded to float32 as that kernel does)."""
     ny = X.shape[1] - 2
     W = X.shape[2] - 2
     a = np.float32(alpha)
     e = np.zeros(W + 2, dtype=np.float32)  # natural coarse row J at e[I + 1]
     for J in range((ny + 1) // 2):
         for i in range(W):
-            e[i + 1] = Xc[(i + J) & 1, J + 1, i // 2 + 1]
+            e[i + 1] = np.float32(Xc[(i + J) & 1, J + 1, i // 2 + 1])
         for j in range(2 * J, min(2 * J + 2, ny)):
             for c in range(2):
                 x, d = X[c, j + 1], D[c, j + 1]

@@ -1,0 +1,169 @@
+"""The last grid level of :mod:`hpfviz.field.gmg` in the checkerboard-packed layout, over graph levels.
+
+The last grid level hands its residual to the graph levels of :mod:`hpfviz.field.gmg_graph` and
+adds their correction back.  In the natural layout its red-black sweeps run in stride-2 loops
+that the compiler cannot vectorise; here the level has the packed layout of
+:mod:`hpfviz.field.gmg_fine` (byte conductances, unit-stride rows), and its whole part of the
+V-cycle -- the sweeps, the residual into the graph levels' right-hand side, their W-cycle, the
+prolongation and the post-sweeps -- is one compiled call.
+
+It keeps the natural level's arithmetic exactly: a float64 iterate and right-hand side, the
+float32 conductances and 1/diagonal of the natural smoother (small integers: the bytes hold them
+exactly), the float64 diagonal and conductances of its residual, the same order of every sum
+(the residual of each cell goes to its aggregate in row-major order).  So the V-cycle, and every
+solve, is the same to the bit as with the natural level.
+
+Used when the level's conductances are integers in 0..255 (the eq. 1 problems); otherwise the
+natural level stays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import jit, jit_inline
+from ._types import BoolArray, ByteArray, Float32Array, FloatArray, IntArray
+from .gmg_fine import GridLevel, _row_g, _small_integers, pack, sweep_g
+from .gmg_graph import Factor, GraphHierarchy, _wcycle
+
+
+@jit_inline
+def _row_start64(xc: FloatArray, bc: FloatArray, dc: Float32Array) -> None:
+    """The first half sweep's row from a zero iterate, as the general row computes it
+    (``b + 0 + 0 + 0 + 0``: a ``-0.0`` right-hand side gives ``+0.0``)."""
+    for k in range(1, xc.shape[0] - 1):
+        xc[k] = (bc[k] + 0.0) * dc[k]
+
+
+@jit
+def sweep64_from_zero(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, first: int) -> None:
+    """:func:`~hpfviz.field.gmg_fine.sweep_g` of a zero iterate (float64), whatever ``X`` held
+    (but a zero halo)."""
+    ny = X.shape[1] - 2
+    for jj in range(ny + 1):
+        if jj < ny:
+            _row_start64(X[first, jj + 1], B[first, jj + 1], D[first, jj + 1])
+        j = jj - 1
+        if j >= 0:
+            c, o = 1 - first, first
+            _row_g(X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2], B[c, j + 1], C[0, c, j + 1], C[1, c, j + 1],
+                   C[2, c, j + 1], C[3, c, j + 1], D[c, j + 1], (j + c) & 1)
+
+
+@jit
+def residual_to_graph_packed(X: FloatArray, B: FloatArray, C: ByteArray, G: FloatArray, agg: IntArray,
+                             rc: FloatArray) -> None:
+    """``rc[agg[j, i]] += (B - A X)[j, i]`` over the cells with ``agg >= 0``, in row-major order
+    (``agg`` natural ``(ny, nx)``, ``G`` the float64 diagonal)."""
+    ny = X.shape[1] - 2
+    W = X.shape[2] - 2
+    nx = agg.shape[1]
+    rc[:] = 0.0
+    r = np.zeros((2, W))
+    for j in range(ny):
+        for c in range(2):
+            o = 1 - c
+            s = (j + c) & 1
+            xc, xm, xd, xu = X[c, j + 1], X[o, j + 1], X[o, j], X[o, j + 2]
+            bc, g, rr = B[c, j + 1], G[c, j + 1], r[c]
+            cl, cr, cdn, cup = C[0, c, j + 1], C[1, c, j + 1], C[2, c, j + 1], C[3, c, j + 1]
+            for k in range(1, W + 1):
+                rr[k - 1] = (bc[k] - g[k] * xc[k] + np.float64(cl[k]) * xm[k + s - 1]
+                             + np.float64(cr[k]) * xm[k + s] + np.float64(cdn[k]) * xd[k]
+                             + np.float64(cup[k]) * xu[k])
+        aj = agg[j]
+        for i in range(nx):
+            a = aj[i]
+            if a >= 0:
+                rc[a] += r[(i + j) & 1, i // 2]
+
+
+@jit
+def prolong_from_graph_packed(X: FloatArray, e: FloatArray, agg: IntArray, alpha: float) -> None:
+    """``X += alpha * e[agg]`` on the cells with ``agg >= 0``."""
+    ny, nx = agg.shape
+    for j in range(ny):
+        aj = agg[j]
+        for i in range(nx):
+            a = aj[i]
+            if a >= 0:
+                X[(i + j) & 1, j + 1, i // 2 + 1] += alpha * e[a]
+
+
+@jit
+def last_cycle(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, G: FloatArray, agg: IntArray,
+               roff: IntArray, indptr: IntArray, indices: IntArray, off: FloatArray, diag: FloatArray,
+               invd: FloatArray, gagg: IntArray, inv: FloatArray,
+               fac: Factor, GX: FloatArray, GB: FloatArray,
+               GR: FloatArray, GACC: FloatArray, GRA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
+    """The last level's V-cycle for ``B`` into ``X``: ``nu`` sweeps red->black, the coarse
+    correction by the graph levels (:func:`~hpfviz.field.gmg_graph._wcycle` on their flat
+    arrays), ``nu`` sweeps black->red."""
+    if nu:
+        sweep64_from_zero(X, B, C, D, 0)
+    else:
+        X[:] = 0.0
+    for _ in range(nu - 1):
+        sweep_g(X, B, C, D, 0)
+    n0 = roff[1]
+    residual_to_graph_packed(X, B, C, G, agg, GB[:n0])
+    _wcycle(0, roff, indptr, indices, off, diag, invd, gagg, inv, fac, GX, GB, GR, GACC, GRA, alpha, nu, gamma)
+    prolong_from_graph_packed(X, GACC[:n0], agg, alpha)
+    for _ in range(nu):
+        sweep_g(X, B, C, D, 1)
+
+
+@jit
+def _encode_last(m: BoolArray, cx: FloatArray, cy: FloatArray, C: ByteArray) -> None:
+    """Packed byte conductances (left, right, lower, upper; 0 off the mask ``m``)."""
+    ny, nx = m.shape
+    for j in range(ny):
+        for i in range(nx):
+            if m[j, i]:
+                c, jp, kp = (i + j) & 1, j + 1, i // 2 + 1
+                C[0, c, jp, kp] = np.uint8(cx[j, i])
+                C[1, c, jp, kp] = np.uint8(cx[j, i + 1])
+                C[2, c, jp, kp] = np.uint8(cy[j, i])
+                C[3, c, jp, kp] = np.uint8(cy[j + 1, i])
+
+
+class PackedLast:
+    """The last grid level, packed, over the graph levels (see the module doc)."""
+
+    @classmethod
+    def build(cls, lv: GridLevel, diag: FloatArray, invd32: Float32Array, agg: IntArray,
+              reuse: PackedLast | None = None) -> PackedLast | None:
+        """The packed level of ``lv`` (its diagonal ``diag``, the smoother's float32 1/diagonal
+        ``invd32``, the aggregate of each cell ``agg``, -1 for none), or None when its
+        conductances do not fit bytes.  ``reuse``: a level of the same shape whose work arrays
+        it takes."""
+        cx, cy = np.ascontiguousarray(lv.cx, dtype=float), np.ascontiguousarray(lv.cy, dtype=float)
+        if not _small_integers(cx, cy):
+            return None
+        return cls(lv.m, cx, cy, diag, invd32, agg, reuse)
+
+    def __init__(self, m: BoolArray, cx: FloatArray, cy: FloatArray, diag: FloatArray, invd32: Float32Array,
+                 agg: IntArray, reuse: PackedLast | None = None) -> None:
+        ny, nx = m.shape
+        self.shape = (ny, nx)
+        self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
+        self.C = np.zeros((4,) + self.pshape, dtype=np.uint8)
+        _encode_last(np.ascontiguousarray(m), cx, cy, self.C)
+        self.D = np.zeros(self.pshape, dtype=np.float32)
+        pack(np.ascontiguousarray(invd32), self.D)
+        self.G = np.zeros(self.pshape)
+        pack(np.ascontiguousarray(diag), self.G)
+        self.agg = np.ascontiguousarray(agg, dtype=np.int64)
+        if reuse is not None and reuse.pshape == self.pshape:
+            self.X, self.B = reuse.X, reuse.B  # work arrays: X is overwritten, B written whole by the finer level
+        else:
+            self.X, self.B = np.zeros(self.pshape), np.zeros(self.pshape)
+
+    def cycle(self, graph: GraphHierarchy, alpha: float, nu: int) -> FloatArray:
+        """The V-cycle for the right-hand side in ``self.B`` -> the packed correction (``self.X``,
+        valid until the next call)."""
+        g = graph
+        last_cycle(self.X, self.B, self.C, self.D, self.G, self.agg, g._roff, g._indptr, g._indices, g._off,
+                   g._diag, g._invd, g._agg, g._inv, g._factor, g._X, g._B, g._R, g._ACC, g._RA, alpha, nu,
+                   g.gamma)
+        return self.X

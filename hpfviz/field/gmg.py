@@ -38,6 +38,7 @@ import scipy.sparse as sp
 
 from ._jit import jit, jit_inline
 from ._types import BoolArray, Float32Array, FloatArray, IntArray, Progress
+from .gmg_coarse import first_graph_level
 from .gmg_fine import PackedFine, PackedLevel, pack, pcg_packed, unpack
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
 from .gmg_last import PackedLast
@@ -338,13 +339,19 @@ class GMG:
         import scipy.linalg as sl
 
         last = self.levels[-1]
-        A, idx = last.matrix()
-        A = A.tocsr()
         self.graph = self.chol = self.lu = self.agg2d = None
         self.coarse_mask = last.m  # the unknowns the exact / graph solve was built for
-        n = A.shape[0]
+        n = int(np.count_nonzero(last.m))
         if n == 0:
             return
+        if n > max_lu:
+            direct = first_graph_level(last.m, last.cx, last.cy, last.diag)
+            if direct is not None:  # integer stencils: the same first graph level, without the sparse products
+                Ac, cpos, self.agg2d = direct
+                self.graph = GraphHierarchy(Ac, cpos, self.alpha, self.nu)
+                return
+        A, idx = last.matrix()
+        A = A.tocsr()
         if n <= DENSE_MAX:
             self.chol = sl.cho_factor(A.toarray(), lower=True, check_finite=False)
             return

@@ -172,11 +172,36 @@ def ldl_factor(A: sp.spmatrix) -> Factor:
     lu = spd_lu(sp.csc_matrix(A))
     if not np.array_equal(lu.perm_r, lu.perm_c):  # symmetric mode keeps one permutation
         raise ValueError("SuperLU permuted rows and columns differently: not a symmetric positive definite matrix")
-    L = sp.csc_matrix(sp.tril(lu.L, k=-1))
-    L.sort_indices()
+    L = lu.L
+    Lp, Li, Lx = _strict_lower(L.indptr.astype(np.int64), L.indices.astype(np.int64), np.ascontiguousarray(L.data))
     d = lu.U.diagonal()
-    return (lu.perm_r.astype(np.int64), L.indptr.astype(np.int64), L.indices.astype(np.int64),
-            np.ascontiguousarray(L.data), np.ascontiguousarray(1.0 / d))
+    return lu.perm_r.astype(np.int64), Lp, Li, Lx, np.ascontiguousarray(1.0 / d)
+
+
+@jit
+def _strict_lower(indptr: IntArray, indices: IntArray, data: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """The strict lower part of a CSC matrix, each column's rows sorted (``sp.tril(L, -1)`` with
+    sorted indices), dropping zero entries as scipy's ``tril`` does."""
+    n = indptr.shape[0] - 1
+    Lp = np.zeros(n + 1, dtype=np.int64)
+    Li = np.empty(indices.shape[0], dtype=np.int64)
+    Lx = np.empty(indices.shape[0])
+    nnz = 0
+    for j in range(n):
+        start = nnz
+        for p in range(indptr[j], indptr[j + 1]):
+            i = indices[p]
+            if i > j and data[p] != 0.0:
+                q = nnz  # insertion by row
+                while q > start and Li[q - 1] > i:
+                    Li[q] = Li[q - 1]
+                    Lx[q] = Lx[q - 1]
+                    q -= 1
+                Li[q] = i
+                Lx[q] = data[p]
+                nnz += 1
+        Lp[j + 1] = nnz
+    return Lp, Li[:nnz].copy(), Lx[:nnz].copy()
 
 
 def ldl_solve_reference(factor: Factor, b: FloatArray) -> FloatArray:

@@ -4,8 +4,10 @@ The last grid level hands its residual to the graph levels of :mod:`hpfviz.field
 adds their correction back.  In the natural layout its red-black sweeps run in stride-2 loops
 that the compiler cannot vectorise; here the level has the packed layout of
 :mod:`hpfviz.field.gmg_fine` (byte conductances, unit-stride rows), and its whole part of the
-V-cycle -- the sweeps, the residual into the graph levels' right-hand side, their W-cycle, the
-prolongation and the post-sweeps -- is one compiled call.
+V-cycle is three compiled calls: the sweeps and the residual into the graph levels'
+right-hand side, their W-cycle, the prolongation and the post-sweeps.  (One call around the
+W-cycle would save a microsecond, but numba's disk cache cannot hold a function that calls the
+recursive W-cycle: loaded from the cache, it crashes.)
 
 It keeps the natural level's arithmetic exactly: a float64 iterate and right-hand side, the
 float32 conductances and 1/diagonal of the natural smoother (small integers: the bytes hold them
@@ -24,7 +26,7 @@ import numpy as np
 from ._jit import jit, jit_inline
 from ._types import BoolArray, ByteArray, Float32Array, FloatArray, IntArray
 from .gmg_fine import GridLevel, _row_g, _small_integers, pack, sweep_g
-from .gmg_graph import Factor, GraphHierarchy, _wcycle
+from .gmg_graph import GraphHierarchy
 
 
 @jit_inline
@@ -91,24 +93,24 @@ def prolong_from_graph_packed(X: FloatArray, e: FloatArray, agg: IntArray, alpha
 
 
 @jit
-def last_cycle(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, G: FloatArray, agg: IntArray,
-               roff: IntArray, indptr: IntArray, indices: IntArray, off: FloatArray, diag: FloatArray,
-               invd: FloatArray, gagg: IntArray, inv: FloatArray,
-               fac: Factor, GX: FloatArray, GB: FloatArray,
-               GR: FloatArray, GACC: FloatArray, GRA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
-    """The last level's V-cycle for ``B`` into ``X``: ``nu`` sweeps red->black, the coarse
-    correction by the graph levels (:func:`~hpfviz.field.gmg_graph._wcycle` on their flat
-    arrays), ``nu`` sweeps black->red."""
+def last_down(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, G: FloatArray, agg: IntArray,
+              rc: FloatArray, nu: int) -> None:
+    """The last level's V-cycle down to the graph levels: ``nu`` sweeps red->black for ``B``
+    into ``X``, and the residual into the first graph level's right-hand side ``rc``."""
     if nu:
         sweep64_from_zero(X, B, C, D, 0)
     else:
         X[:] = 0.0
     for _ in range(nu - 1):
         sweep_g(X, B, C, D, 0)
-    n0 = roff[1]
-    residual_to_graph_packed(X, B, C, G, agg, GB[:n0])
-    _wcycle(0, roff, indptr, indices, off, diag, invd, gagg, inv, fac, GX, GB, GR, GACC, GRA, alpha, nu, gamma)
-    prolong_from_graph_packed(X, GACC[:n0], agg, alpha)
+    residual_to_graph_packed(X, B, C, G, agg, rc)
+
+
+@jit
+def last_up(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, agg: IntArray, e: FloatArray,
+            alpha: float, nu: int) -> None:
+    """... and back up: the graph levels' correction ``e`` prolonged, ``nu`` sweeps black->red."""
+    prolong_from_graph_packed(X, e, agg, alpha)
     for _ in range(nu):
         sweep_g(X, B, C, D, 1)
 
@@ -162,8 +164,6 @@ class PackedLast:
     def cycle(self, graph: GraphHierarchy, alpha: float, nu: int) -> FloatArray:
         """The V-cycle for the right-hand side in ``self.B`` -> the packed correction (``self.X``,
         valid until the next call)."""
-        g = graph
-        last_cycle(self.X, self.B, self.C, self.D, self.G, self.agg, g._roff, g._indptr, g._indices, g._off,
-                   g._diag, g._invd, g._agg, g._inv, g._factor, g._X, g._B, g._R, g._ACC, g._RA, alpha, nu,
-                   g.gamma)
+        last_down(self.X, self.B, self.C, self.D, self.G, self.agg, graph.rhs(), nu)
+        last_up(self.X, self.B, self.C, self.D, self.agg, graph.cycle(graph.rhs()), alpha, nu)
         return self.X

@@ -177,3 +177,154 @@ def test_the_ldl_factor_solves_its_matrix():
     assert np.linalg.norm(A @ x - b) <= 1e-9 * np.linalg.norm(b)
     ref = GG.ldl_solve_reference(fac, b)
     assert np.max(np.abs(x - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+# -- the packed last grid level (hpfviz.field.gmg_last) and the compiled first graph level
+# (hpfviz.field.gmg_coarse): the natural level and the sparse-matrix setup they replace, to the bit
+
+def _hierarchy_pairs(monkeypatch, belief):
+    """``(name, problem, packed last level, natural last level)`` over graph levels: the maze at
+    160 (fine + last level, odd sides), at 320 (a packed level in between) and a sensed belief."""
+    from hpfviz.field.replan import plan_mask
+
+    monkeypatch.setattr(G, "MAX_COARSE_LU", 0)
+    probs = {}
+    for n in (160, 320):
+        sc = maze(n)
+        probs[f"maze {n}"], _, _ = build_problem(sc.occupancy(), sc.grid(), sc.start, sc.goal)
+    sc, mask, start = belief
+    grid, radius = sc.grid(), sc.terminal_radius()
+    probs["belief"], _, _ = build_problem(plan_mask(mask, grid, start, tuple(sc.goal), radius), grid, start,
+                                          tuple(sc.goal), terminal_radius=radius)
+    out = []
+    for name, prob in probs.items():
+        lv = G.Level(*prob.stencil()[:4])
+        packed, natural = G.GMG(lv), G.GMG(G.Level(*prob.stencil()[:4]), packed_last=False)
+        assert packed.last is not None and natural.last is None and packed.graph is not None
+        assert packed.fine is not None and natural.fine is not None
+        out.append((name, prob, packed, natural))
+    assert len(out[1][2].packed_levels) == 1  # maze 320: fine, one packed level, the last level
+    return out
+
+
+def _bits(a):
+    return np.ascontiguousarray(a).view(np.uint8)
+
+
+def test_the_packed_last_level_cycle_is_the_natural_one_to_the_bit(monkeypatch, belief):
+    rng = np.random.default_rng(11)
+    for name, _, packed, natural in _hierarchy_pairs(monkeypatch, belief):
+        k = len(packed.levels) - 1
+        lv = packed.levels[k]
+        for _ in range(3):  # the last level's own cycle, from its natural right-hand side
+            b = np.where(lv.m, rng.standard_normal(lv.shape), 0.0)
+            b[lv.m & (rng.random(lv.shape) < 0.05)] = -0.0  # signed zeros: the sweep from zero keeps them as b + 0
+            got = packed.vcycle(b, k).copy()
+            ref = natural.vcycle(b, k)
+            assert np.abs(ref).max() > 0 and np.array_equal(_bits(got), _bits(ref)), name
+        u = packed.levels[0].m
+        for _ in range(3):  # the whole preconditioner from the fine level
+            B32 = packed.fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+            got = packed.fine.vcycle(packed, B32).copy()
+            ref = natural.fine.vcycle(natural, B32)
+            assert np.array_equal(_bits(got), _bits(ref)), name
+
+
+def test_solves_with_the_packed_last_level_are_the_natural_ones(monkeypatch, belief):
+    """Fresh and with a reused (stale) coarse solve: the same iterates, iterations and answer,
+    which is the direct solve's."""
+    import scipy.sparse.linalg as spla
+
+    for name, prob, packed, natural in _hierarchy_pairs(monkeypatch, belief):
+        u, cx, cy, dg, rhs = prob.stencil()
+        xp, itp, resp = G.pcg(packed, rhs, None, 1e-10)
+        xn, itn, resn = G.pcg(natural, rhs, None, 1e-10)
+        assert resp <= 1e-10 and itp == itn and resp == resn and np.array_equal(xp, xn), name
+        A, b, idx = prob.system()
+        ref = spla.spsolve(A.tocsc(), b)
+        assert np.max(np.abs(xp[idx >= 0] - ref[idx[idx >= 0]])) <= 1e-7
+        # a few more cells fixed at 0 (as a discovered obstacle): the coarse solve is reused
+        dg2 = dg.copy()
+        jj, ii = np.nonzero(u)
+        pick = np.random.default_rng(2).choice(len(jj), 40, replace=False)
+        dg2[jj[pick], ii[pick]] += 1.0
+        p2 = G.GMG(G.Level(u, cx, cy, dg2), reuse=packed)
+        n2 = G.GMG(G.Level(u, cx, cy, dg2), reuse=natural, packed_last=False)
+        assert p2.reused_coarse and n2.reused_coarse and p2.last is not None
+        xp, itp, resp = G.pcg(p2, rhs, xn, 1e-10)
+        xn2, itn, resn = G.pcg(n2, rhs, xn, 1e-10)
+        assert resp <= 1e-10 and itp == itn and np.array_equal(xp, xn2), name
+
+
+def _sparse_first_level(last):
+    """The first graph level by the sparse-matrix path: aggregates of the level's matrix and
+    scipy's Galerkin product."""
+    A, _ = last.matrix()
+    A = A.tocsr()
+    n = A.shape[0]
+    jj, ii = np.nonzero(last.m)
+    agg, cpos = GG.aggregate(A, np.stack([jj, ii], axis=1))
+    P = sp.csr_matrix((np.ones(n), (np.arange(n), agg)), shape=(n, int(agg.max()) + 1))
+    agg2d = np.full(last.shape, -1, dtype=np.int64)
+    agg2d[last.m] = agg
+    return (P.T @ A @ P).tocsr(), cpos, agg2d
+
+
+def test_the_compiled_first_graph_level_equals_the_sparse_products(monkeypatch, belief):
+    from hpfviz.field.gmg_coarse import first_graph_level
+
+    levels = [packed.levels[-1] for _, _, packed, _ in _hierarchy_pairs(monkeypatch, belief)]
+    rng = np.random.default_rng(5)
+    for _ in range(4):  # random masks: many blocks split in two, three or four
+        m = rng.random((37, 46)) < 0.7
+        cx = np.zeros((37, 47))
+        cy = np.zeros((38, 46))
+        cx[:, 1:-1] = (m[:, 1:] & m[:, :-1]) * rng.integers(0, 3, (37, 45))
+        cy[1:-1, :] = (m[1:, :] & m[:-1, :]) * rng.integers(0, 3, (36, 46))
+        levels.append(G.Level(m, cx, cy, np.where(m, rng.integers(1, 3, m.shape), 0)))
+    for lv in levels:
+        A, cpos, agg = first_graph_level(lv.m, lv.cx, lv.cy, lv.diag)
+        Ar, cposr, aggr = _sparse_first_level(lv)
+        assert A.shape == Ar.shape and A.has_sorted_indices and Ar.has_sorted_indices
+        for a, b in ((A.indptr, Ar.indptr), (A.indices, Ar.indices), (A.data, Ar.data), (cpos, cposr), (agg, aggr)):
+            assert np.array_equal(a, b)
+        assert A.shape[0] < np.count_nonzero(lv.m)
+    half = levels[0]  # non-integer conductances: the sparse path
+    assert first_graph_level(half.m, 0.5 * half.cx, 0.5 * half.cy, half.diag) is None
+
+
+def test_the_ldl_factor_keeps_the_strict_lower_part_of_superlus_l():
+    from hpfviz.field.solvers import spd_lu
+
+    sc = maze()
+    prob, _, _ = build_problem(sc.occupancy(), sc.grid(), sc.start, sc.goal)
+    A, _, _ = prob.system()
+    lu = spd_lu(sp.csc_matrix(A))
+    L = sp.csc_matrix(sp.tril(lu.L, k=-1))
+    L.sort_indices()
+    perm, Lp, Li, Lx, dinv = GG.ldl_factor(A)
+    assert np.array_equal(perm, lu.perm_r) and np.array_equal(dinv, 1.0 / lu.U.diagonal())
+    assert np.array_equal(Lp, L.indptr) and np.array_equal(Li, L.indices) and np.array_equal(Lx, L.data)
+    assert Li.size > A.shape[0]  # fill beyond the matrix's own lower part
+
+
+@pytest.mark.parametrize("first", [0, 1])
+def test_the_last_levels_sweep_from_zero_is_the_general_sweep_to_the_bit(monkeypatch, belief, first):
+    """Whatever the iterate held, signed zeros included (``-0.0`` right-hand sides give ``+0.0``)."""
+    from hpfviz.field import gmg_fine as F
+    from hpfviz.field import gmg_last as L
+
+    rng = np.random.default_rng(8)
+    for _, _, packed, _ in _hierarchy_pairs(monkeypatch, belief):
+        pl = packed.last
+        lv = packed.levels[-1]
+        b = np.where(lv.m, rng.standard_normal(lv.shape), 0.0)
+        b[lv.m & (rng.random(lv.shape) < 0.3)] = -0.0
+        B = np.zeros(pl.pshape)
+        F.pack(b, B)
+        ref = np.zeros(pl.pshape)
+        F.sweep_g(ref, B, pl.C, pl.D, first)
+        X = np.zeros(pl.pshape)
+        F.pack(rng.standard_normal(lv.shape) - 2.0, X)
+        L.sweep64_from_zero(X, B, pl.C, pl.D, first)
+        assert np.array_equal(_bits(X), _bits(ref)) and np.abs(ref).max() > 0

@@ -1,23 +1,27 @@
-"""The coarse solve of a sensed run's re-solves (on demand, not collected by pytest):
+"""The coarse side of the multigrid in a sensed run's re-solves (on demand, not collected by pytest):
 
     python tests/bench/bench_coarse.py [--n 256] [--duration 120] [--every 4] [--reps 200]
 
 A kinematic robot with a 3 m, 180-ray lidar drives the paper room at n x n (as
 ``bench_sensing.py``); its belief masks are replayed, interleaved in this one process, through
-three configurations of the solve below the grid levels (:mod:`hpfviz.field.gmg_graph`):
+two configurations of everything below the fine level:
 
-* ``before``: graph levels down to ``DENSE_MAX`` unknowns (a dense inverse), the W-cycle run
-  level by level from Python (``GraphHierarchy.cycle_reference``);
-* ``compiled W``: the same levels and numerics, the W-cycle one compiled call;
-* ``after`` (the default): graph levels down to ``EXACT_MAX`` unknowns solved by a sparse
-  LDL^T factor (at 256^2: the first aggregated level itself), one compiled call.
+* ``before``: the last grid level in the natural layout (stride-2 sweeps, one compiled call per
+  kernel), its first graph level built by scipy.sparse (the level's matrix, ``aggregate``,
+  ``P^T A P``), the LDL^T factor's lower part taken by ``sp.tril``;
+* ``after`` (the default): the last grid level packed (:mod:`hpfviz.field.gmg_last`), the first
+  graph level built in compiled passes (:mod:`hpfviz.field.gmg_coarse`), the factor's lower
+  part in one compiled pass.
+
+Both give the same solves to the bit (tests/field/test_gmg_graph.py); the bench checks the
+iterations agree.
 
 1. **Re-solves** (``Replanner.resolve``, warm start + reused coarse solve), as in a run (the
-   flatness remedy deferred) and with the remedy: wall and CPU medians, CG iterations, ratios
-   to ``before``.
-2. **PCG alone** on every ``--every``-th mask (fresh hierarchy, cold start, tol 1e-10).
-3. **Per cycle**: the coarse solve alone (one ``graph.cycle``) and a whole preconditioner
-   application (the fine V-cycle with everything below it), medians of ``--reps`` calls.
+   flatness remedy deferred): wall and CPU medians, CG iterations, coarse rebuilds, ratios.
+2. **Coarse setup** (``GMG._coarse_setup``: what a rebuild costs) on every ``--every``-th mask.
+3. **PCG alone** on the same masks (fresh hierarchy, cold start, tol 1e-10).
+4. **Per cycle**: the coarse side as the fine level calls it (below its restriction) and a whole
+   preconditioner application (the fine V-cycle and all below), medians of ``--reps`` calls.
 
 BLAS is held to one thread, as in the engine's solves.
 """
@@ -37,23 +41,38 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_sensing import machine, room  # noqa: E402
 
-CONFIGS = ("before", "compiled W", "after")
+CONFIGS = ("before", "after")
+
+
+def _ldl_factor_tril(A: Any) -> Any:
+    """The factor with its lower part taken by scipy (``before``)."""
+    import scipy.sparse as sp
+
+    from hpfviz.field.solvers import spd_lu
+
+    lu = spd_lu(sp.csc_matrix(A))
+    L = sp.csc_matrix(sp.tril(lu.L, k=-1))
+    L.sort_indices()
+    return (lu.perm_r.astype(np.int64), L.indptr.astype(np.int64), L.indices.astype(np.int64),
+            np.ascontiguousarray(L.data), np.ascontiguousarray(1.0 / lu.U.diagonal()))
 
 
 @contextmanager
 def config(name: str) -> Iterator[None]:
-    """The coarse solve of configuration ``name`` for hierarchies built and cycles run inside."""
+    """The coarse side of configuration ``name`` for hierarchies built inside."""
+    from hpfviz.field import gmg as G
     from hpfviz.field import gmg_graph as GG
+    from hpfviz.field import gmg_last as GL
 
-    exact, cycle = GG.EXACT_MAX, GG.GraphHierarchy.cycle
-    if name in ("before", "compiled W"):
-        GG.EXACT_MAX = GG.DENSE_MAX
+    saved = G.first_graph_level, GL.PackedLast.build, GG.ldl_factor
     if name == "before":
-        GG.GraphHierarchy.cycle = GG.GraphHierarchy.cycle_reference  # type: ignore[method-assign]
+        G.first_graph_level = lambda *a: None  # type: ignore[assignment]
+        GL.PackedLast.build = classmethod(lambda cls, *a, **k: None)  # type: ignore[method-assign,assignment]
+        GG.ldl_factor = _ldl_factor_tril
     try:
         yield
     finally:
-        GG.EXACT_MAX, GG.GraphHierarchy.cycle = exact, cycle  # type: ignore[method-assign]
+        G.first_graph_level, GL.PackedLast.build, GG.ldl_factor = saved  # type: ignore[method-assign]
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
@@ -70,20 +89,31 @@ def report(title: str, rows: dict[str, list[tuple[float, float]]], extra: dict[s
     base = np.median(np.asarray(rows["before"]), axis=0)
     for name, v in rows.items():
         wall, cpu = np.median(np.asarray(v), axis=0)
-        print(f"  {name:11} wall {wall:8.3f}  cpu {cpu:8.3f}   ratio to before: wall {wall / base[0]:.2f}, "
+        print(f"  {name:7} wall {wall:8.4f}  cpu {cpu:8.4f}   ratio to before: wall {wall / base[0]:.2f}, "
               f"cpu {cpu / base[1]:.2f}" + (f"   {extra[name]}" if extra else ""))
+
+
+def reps(fn: Callable[[], Any], n: int) -> tuple[float, float]:
+    """Median wall and CPU [ms] of one call, over batches of 10."""
+    ts = []
+    for _ in range(max(1, n // 10)):
+        _, w, c = timed(lambda: [fn() for _ in range(10)])
+        ts.append((w / 10, c / 10))
+    out = np.median(np.asarray(ts), axis=0)
+    return float(out[0]), float(out[1])
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=256)
     ap.add_argument("--duration", type=float, default=120.0)
-    ap.add_argument("--every", type=int, default=4, help="PCG and per-cycle parts on every k-th mask")
+    ap.add_argument("--every", type=int, default=4, help="setup, PCG and per-cycle parts on every k-th mask")
     ap.add_argument("--reps", type=int, default=200)
     args = ap.parse_args(argv)
 
-
     from hpfviz.field import gmg as G
+    from hpfviz.field import gmg_fine as F
+    from hpfviz.field import gmg_transfer as T
     from hpfviz.field.engine import solve, warm_up
     from hpfviz.field.problem import build_problem
     from hpfviz.field.replan import Replanner, plan_mask
@@ -103,28 +133,28 @@ def main(argv: list[str] | None = None) -> int:
     first_mask = replay(r.history.belief_shape, r.history.diffs, until=0.0) == OCCUPIED
     print(f"{len(seq)} belief masks of a {r.metrics['duration_s']:.1f} s run at {args.n}^2 ({r.status})")
 
-    # 1. the run's re-solves, the three configurations interleaved mask by mask; as in a run (the
-    # flatness remedy deferred) and in full
-    for defer, title in ((True, "as in a run, remedy deferred"), (False, "remedy included")):
-        planners = {}
+    # 1. the run's re-solves, the configurations interleaved mask by mask (the remedy deferred)
+    planners = {}
+    for name in CONFIGS:
+        with config(name):
+            first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal, terminal_radius=radius)
+            planners[name] = Replanner(first, mask=first_mask)
+    rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
+    its: dict[str, list[int]] = {name: [] for name in CONFIGS}
+    for mask, p in seq:
         for name in CONFIGS:
             with config(name):
-                first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal,
-                              terminal_radius=radius)
-                planners[name] = Replanner(first, mask=first_mask)
-        rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
-        its: dict[str, list[int]] = {name: [] for name in CONFIGS}
-        for mask, p in seq:
-            for name in CONFIGS:
-                with config(name):
-                    out, w, c = timed(lambda rp=planners[name], m=mask, q=p, d=defer: rp.resolve(m, q, defer_remedy=d))
-                rows[name].append((w, c))
-                if out.field is not None:
-                    its[name].append(out.field.info.iterations)
-        report(f"re-solves (Replanner.resolve, {title}) median [ms]:", rows,
-               {k: f"CG iterations median {np.median(v):.0f} mean {np.mean(v):.2f}" for k, v in its.items()})
+                out, w, c = timed(lambda rp=planners[name], m=mask, q=p: rp.resolve(m, q, defer_remedy=True))
+            rows[name].append((w, c))
+            if out.field is not None:
+                its[name].append(out.field.info.iterations)
+    assert its["before"] == its["after"], "the configurations' solves differ"
+    report("re-solves (Replanner.resolve, as in a run, remedy deferred) median [ms]:", rows,
+           {k: f"CG iterations mean {np.mean(v):.2f}; coarse solve built {planners[k].hierarchy.built}x, "
+               f"reused {planners[k].hierarchy.reused}x" for k, v in its.items()})
 
-    # 2. and 3.: PCG alone and per cycle, on fresh hierarchies of every k-th mask
+    # 2.-4.: on fresh hierarchies of every k-th mask
+    setup_rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
     pcg_rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
     pcg_its: dict[str, list[int]] = {name: [] for name in CONFIGS}
     coarse_rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
@@ -139,31 +169,47 @@ def main(argv: list[str] | None = None) -> int:
             except Exception:  # the robot's cells overlap the goal's: the re-planner's other path
                 continue
             u, cx, cy, dg, rhs = prob.stencil()
+            B32 = None
             for name in CONFIGS:
                 with config(name):
                     gm = G.GMG(G.Level(u, cx, cy, dg))
-                    if gm.graph is None or gm.fine is None:
+                    fine = gm.fine
+                    if gm.graph is None or fine is None or len(gm.levels) != 2:
                         continue
                     sizes[name] = gm.sizes
+                    setup_rows[name].append(reps(lambda gm=gm: gm._coarse_setup(G.MAX_COARSE_LU), 20))
                     (_, it, res), w, c = timed(lambda gm=gm, rhs=rhs: G.pcg(gm, rhs, None, 1e-10))
                     assert res <= 1e-10
                     pcg_rows[name].append((w, c))
                     pcg_its[name].append(it)
-                    g = gm.graph
-                    bg = rng.standard_normal(g.levels[0].n)
-                    B32 = gm.fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
-                    for rows_, fn in ((coarse_rows, lambda g=g, bg=bg: g.cycle(bg)),
-                                      (vc_rows, lambda gm=gm, B32=B32: gm.fine.vcycle(gm, B32))):
-                        ts = []
-                        for _ in range(max(1, args.reps // 10)):
-                            _, w, c = timed(lambda fn=fn: [fn() for _ in range(10)])
-                            ts.append((w / 10, c / 10))
-                        rows_[name].append(tuple(np.median(np.asarray(ts), axis=0)))
+                    if B32 is None:
+                        B32 = fine.to_packed(np.where(u, rng.standard_normal(u.shape), 0.0), np.float32)
+                    Z = fine.zeros(np.float32)
+                    F.sweep(Z, B32, fine.code, fine.D, 0)
+                    last = gm.last
+                    Zw = Z.copy()  # each call from the same iterate (the copy is timed in both)
+                    if last is not None:  # restriction + the packed last level + prolongation
+                        def coarse(gm=gm, fine=fine, Z=Z, Zw=Zw, last=last) -> None:
+                            assert gm.graph is not None
+                            Zw[...] = Z
+                            T.residual_restrict_packed(Zw, B32, fine.code, last.B)
+                            T.prolong_add_packed(Zw, last.cycle(gm.graph, gm.alpha, gm.nu), fine.D, gm.alpha)
+                    else:  # restriction + the natural last level + prolongation
+                        def coarse(gm=gm, fine=fine, Z=Z, Zw=Zw, last=last) -> None:
+                            Zw[...] = Z
+                            rc = gm._buffer(("rc", 0), gm.levels[1].shape)
+                            F.residual_restrict(Zw, B32, fine.code, rc)
+                            F.prolong_add(Zw, gm.vcycle(rc, 1), fine.D, gm.alpha)
+                    coarse_rows[name].append(reps(coarse, args.reps))
+                    vc_rows[name].append(reps(lambda gm=gm, fine=fine, B=B32: fine.vcycle(gm, B), args.reps))
     for name in CONFIGS:
-        print(f"  {name:11} levels (unknowns): {sizes.get(name)}")
+        print(f"  {name:7} levels (unknowns): {sizes.get(name)}")
+    report(f"coarse setup (a rebuild: GMG._coarse_setup), {len(setup_rows['before'])} masks, median [ms]:",
+           setup_rows)
     report(f"PCG alone, {len(pcg_rows['before'])} fresh hierarchies, median [ms]:", pcg_rows,
            {k: f"iterations mean {np.mean(v):.2f}" for k, v in pcg_its.items()})
-    report("the coarse solve (one graph.cycle) median [ms]:", coarse_rows)
+    report("the coarse side (restriction, last level and below, prolongation) per cycle, median [ms]:",
+           coarse_rows)
     report("one preconditioner application (fine V-cycle and all below) median [ms]:", vc_rows)
     print("target (tests/bench/bench_sensing.py): re-solve median <= 15 ms at 256^2")
     return 0

@@ -299,14 +299,18 @@ class GMG:
     last: PackedLast | None
 
     def __init__(self, fine: Level, alpha: float = ALPHA, nu: int = NU, packed: bool = True,
-                 reuse: GMG | None = None, max_lu: int | None = None, packed_last: bool = True) -> None:
+                 reuse: GMG | None = None, max_lu: int | None = None, packed_last: bool = True,
+                 hint: GraphHierarchy | None = None) -> None:
+        """``reuse``: a previous hierarchy whose solve below the grid levels this one may take
+        (:meth:`_reuse_coarse`); ``hint``: a previous hierarchy's graph levels whose elimination
+        order a new factor may take (:class:`~hpfviz.field.gmg_graph.GraphHierarchy`)."""
         self.levels = [fine]
-        while self.levels[-1].m.sum() > COARSEST and min(self.levels[-1].shape) > 2:
+        while (n := np.count_nonzero(self.levels[-1].m)) > COARSEST and min(self.levels[-1].shape) > 2:
             lv = self.levels[-1]
             # stop the grid coarsening where 2x2 blocks would leak across walls (thin maze walls
             # at the coarse scale): a leaky coarse problem is a poor preconditioner (10x
             # iterations); below it the leak-free graph aggregation of gmg_graph takes over
-            if lv.leaky_blocks() > LEAK_TOL * lv.m.sum() / 4:
+            if lv.leaky_blocks() > LEAK_TOL * n / 4:
                 break
             self.levels.append(lv.coarsen())
         self.alpha = alpha
@@ -314,7 +318,7 @@ class GMG:
         self._buffers: dict[Hashable, FloatArray] = {}
         self.reused_coarse = reuse is not None and self._reuse_coarse(reuse)
         if not self.reused_coarse:
-            self._coarse_setup(MAX_COARSE_LU if max_lu is None else max_lu)
+            self._coarse_setup(MAX_COARSE_LU if max_lu is None else max_lu, hint)
         # the fine level in packed float32 byte-code form when its stencil allows (eq. 1 problems)
         self.fine: PackedFine | None = None
         if packed and len(self.levels) > 1:
@@ -332,7 +336,7 @@ class GMG:
             self.last = PackedLast.build(lv, lv.diag, lv.invd32, self.agg2d,
                                          reuse=reuse.last if self.reused_coarse and reuse is not None else None)
 
-    def _coarse_setup(self, max_lu: int) -> None:
+    def _coarse_setup(self, max_lu: int, hint: GraphHierarchy | None = None) -> None:
         """Below the last grid level: a dense Cholesky solve when it is small, a sparse LU up to
         ``max_lu`` unknowns, else the graph levels of :mod:`hpfviz.field.gmg_graph`
         (aggregates = connected parts of its 2x2 blocks)."""
@@ -347,8 +351,8 @@ class GMG:
         if n > max_lu:
             direct = first_graph_level(last.m, last.cx, last.cy, last.diag)
             if direct is not None:  # integer stencils: the same first graph level, without the sparse products
-                Ac, cpos, self.agg2d = direct
-                self.graph = GraphHierarchy(Ac, cpos, self.alpha, self.nu)
+                Ac, cpos, self.agg2d, keys = direct
+                self.graph = GraphHierarchy(Ac, cpos, self.alpha, self.nu, keys=keys, hint=hint)
                 return
         A, idx = last.matrix()
         A = A.tocsr()
@@ -491,6 +495,7 @@ class HierarchyCache:
 
     def __init__(self) -> None:
         self.gmg: GMG | None = None
+        self.hint: GraphHierarchy | None = None  # the last solve's graph levels (their elimination order)
         self.fresh_iterations = 0  # CG iterations of the last solve whose coarse solve was new
         self.built = 0  # solves that built their coarse solve
         self.reused = 0  # solves that reused one
@@ -501,6 +506,7 @@ class HierarchyCache:
 
     def record(self, gm: GMG, iterations: int) -> None:
         """Note the solve ``gm`` just finished in ``iterations``."""
+        self.hint = gm.graph if gm.graph is not None else self.hint
         if gm.reused_coarse:
             self.reused += 1
             self.gmg = None if iterations > self.fresh_iterations + STALE_EXTRA else gm
@@ -528,7 +534,8 @@ def solve_gmg_problem(
     Returns ``(V (ny, nx) with NaN off the domain, dict(iterations, setup_s, residual))``."""
     t0 = time.perf_counter()
     u, cx, cy, dg, rhs = prob.stencil()
-    gm = GMG(Level(u, cx, cy, dg), reuse=None if cache is None else cache.take())
+    gm = GMG(Level(u, cx, cy, dg), reuse=None if cache is None else cache.take(),
+             hint=None if cache is None else cache.hint)
     setup = time.perf_counter() - t0
     x0 = None if x0_grid is None else np.nan_to_num(np.where(u, x0_grid, 0.0))
     x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, maxiter=maxiter, progress=progress)

@@ -143,10 +143,11 @@ def _galerkin(m: BoolArray, cx: FloatArray, cy: FloatArray, diag: FloatArray, ag
 
 
 def first_graph_level(m: BoolArray, cx: FloatArray, cy: FloatArray,
-                      diag: FloatArray) -> tuple[sp.csr_matrix, IntArray, IntArray] | None:
+                      diag: FloatArray) -> tuple[sp.csr_matrix, IntArray, IntArray, IntArray] | None:
     """``(P^T A P csr, block positions (na, 2), aggregate of each cell (ny, nx), -1 off the
-    mask)`` of the grid level with mask ``m``, conductances ``cx``, ``cy`` and diagonal ``diag``
-    (see the module doc), or None when its values are not all integers."""
+    mask, key of each aggregate (na,): the flat index j * nx + i of its first cell, ascending)``
+    of the grid level with mask ``m``, conductances ``cx``, ``cy`` and diagonal ``diag`` (see
+    the module doc), or None when its values are not all integers."""
     m = np.ascontiguousarray(m)
     cx, cy = np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float)
     diag = np.ascontiguousarray(diag, dtype=float)
@@ -164,4 +165,4 @@ def first_graph_level(m: BoolArray, cx: FloatArray, cy: FloatArray,
     idx_dtype = np.int32 if nnz < 2**31 - 1 else np.int64  # scipy's own index width
     A = sp.csr_matrix((data[:nnz].copy(), indices[:nnz].astype(idx_dtype), indptr.astype(idx_dtype)), shape=(na, na))
     A.has_sorted_indices = True
-    return A, cpos, agg
+    return A, cpos, agg, members[:na, 0].copy()

@@ -261,7 +261,11 @@ class GraphLevel:
 class GraphHierarchy:
     """Graph levels from a first operator down to an exact solve (dense inverse or sparse LDL^T)."""
 
-    def __init__(self, A: sp.csr_matrix, pos: IntArray, alpha: float, nu: int) -> None:
+    def __init__(self, A: sp.csr_matrix, pos: IntArray, alpha: float, nu: int, keys: IntArray | None = None,
+                 hint: GraphHierarchy | None = None) -> None:
+        """``keys``: a key of each unknown of ``A`` (ascending; :func:`hpfviz.field.gmg_coarse.first_graph_level`);
+        with ``hint``, a previous hierarchy with keys, a single level factored by LDL^T takes
+        its elimination order (:mod:`hpfviz.field.gmg_ldl`) instead of asking SuperLU for one."""
         import scipy.linalg as sl
 
         self.levels = [GraphLevel(A, pos)]
@@ -283,7 +287,11 @@ class GraphHierarchy:
                                check_finite=False)
             self.inv = np.ascontiguousarray(0.5 * (inv + inv.T))
         elif last.n:
-            self.factor = ldl_factor(last.A)
+            self.factor = self._factor_by_hint(keys, hint) if len(self.levels) == 1 else None
+            if self.factor is None:
+                self.factor = ldl_factor(last.A)
+                self.fill = self.factor[2].size / last.n
+        self.keys = keys if len(self.levels) == 1 and self.factor is not None else None
         self.alpha = alpha
         self.nu = nu
         self.gamma = GAMMA
@@ -291,6 +299,25 @@ class GraphHierarchy:
         # the reference cycle's work arrays, per level: iterate, right-hand side, residual
         self._work = [(np.zeros(lv.n), np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
         self._acc = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
+
+    fill = 0.0  # nonzeros of L per unknown of the last SuperLU order this factor's order descends from
+
+    def _factor_by_hint(self, keys: IntArray | None, hint: GraphHierarchy | None) -> Factor | None:
+        """The factor in ``hint``'s elimination order mapped onto these unknowns, while its fill
+        stays within ``FILL_SLACK`` of the SuperLU order it descends from; else None."""
+        from .gmg_ldl import FILL_SLACK, ldl_ordered, mapped_order
+
+        if keys is None or hint is None or hint.keys is None or hint.factor is None:
+            return None
+        A = self.levels[0].A
+        try:
+            fac = ldl_ordered(A, mapped_order(A, keys, hint.keys, hint.factor[0]))
+        except ValueError:
+            return None
+        if fac[2].size > FILL_SLACK * hint.fill * A.shape[0]:
+            return None
+        self.fill = hint.fill
+        return fac
 
     def _flatten(self) -> None:
         """The levels in the flat form of :func:`_wcycle`, with its work arrays."""

@@ -11,14 +11,17 @@ two configurations of everything below the fine level:
   ``P^T A P``), the LDL^T factor's lower part taken by ``sp.tril``;
 * ``after`` (the default): the last grid level packed (:mod:`hpfviz.field.gmg_last`), the first
   graph level built in compiled passes (:mod:`hpfviz.field.gmg_coarse`), the factor's lower
-  part in one compiled pass.
+  part in one compiled pass, and a rebuild's factor in the previous build's elimination order
+  by the compiled LDL^T of :mod:`hpfviz.field.gmg_ldl` instead of SuperLU.
 
-Both give the same solves to the bit (tests/field/test_gmg_graph.py); the bench checks the
-iterations agree.
+All but the last give the same solves to the bit (tests/field/test_gmg_graph.py); the last
+rounds the factor differently (the same exact coarse solve to round-off).  The bench reports
+whether every re-solve took the same CG iterations.
 
 1. **Re-solves** (``Replanner.resolve``, warm start + reused coarse solve), as in a run (the
    flatness remedy deferred): wall and CPU medians, CG iterations, coarse rebuilds, ratios.
-2. **Coarse setup** (``GMG._coarse_setup``: what a rebuild costs) on every ``--every``-th mask.
+2. **Coarse setup** (``GMG._coarse_setup``: what a rebuild costs) on every ``--every``-th mask,
+   the previous such mask's graph levels as its hint.
 3. **PCG alone** on the same masks (fresh hierarchy, cold start, tol 1e-10).
 4. **Per cycle**: the coarse side as the fine level calls it (below its restriction) and a whole
    preconditioner application (the fine V-cycle and all below), medians of ``--reps`` calls.
@@ -64,15 +67,17 @@ def config(name: str) -> Iterator[None]:
     from hpfviz.field import gmg_graph as GG
     from hpfviz.field import gmg_last as GL
 
-    saved = G.first_graph_level, GL.PackedLast.build, GG.ldl_factor
+    saved = G.first_graph_level, GL.PackedLast.build, GG.ldl_factor, GG.GraphHierarchy._factor_by_hint
     if name == "before":
         G.first_graph_level = lambda *a: None  # type: ignore[assignment]
         GL.PackedLast.build = classmethod(lambda cls, *a, **k: None)  # type: ignore[method-assign,assignment]
         GG.ldl_factor = _ldl_factor_tril
+        GG.GraphHierarchy._factor_by_hint = lambda self, keys, hint: None  # type: ignore[method-assign]
     try:
         yield
     finally:
-        G.first_graph_level, GL.PackedLast.build, GG.ldl_factor = saved  # type: ignore[method-assign]
+        (G.first_graph_level, GL.PackedLast.build, GG.ldl_factor,  # type: ignore[method-assign]
+         GG.GraphHierarchy._factor_by_hint) = saved
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
@@ -148,9 +153,12 @@ def main(argv: list[str] | None = None) -> int:
             rows[name].append((w, c))
             if out.field is not None:
                 its[name].append(out.field.info.iterations)
-    assert its["before"] == its["after"], "the configurations' solves differ"
+    print("  CG iterations identical in every re-solve:", its["before"] == its["after"],
+          f"(total before {sum(its['before'])}, after {sum(its['after'])})")
+    means = {k: np.mean(np.asarray(v), axis=0) for k, v in rows.items()}
     report("re-solves (Replanner.resolve, as in a run, remedy deferred) median [ms]:", rows,
-           {k: f"CG iterations mean {np.mean(v):.2f}; coarse solve built {planners[k].hierarchy.built}x, "
+           {k: f"mean wall {means[k][0]:.3f} cpu {means[k][1]:.3f} (with the rebuilds); CG iterations mean "
+               f"{np.mean(v):.2f}; coarse solve built {planners[k].hierarchy.built}x, "
                f"reused {planners[k].hierarchy.reused}x" for k, v in its.items()})
 
     # 2.-4.: on fresh hierarchies of every k-th mask
@@ -161,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     vc_rows: dict[str, list[tuple[float, float]]] = {name: [] for name in CONFIGS}
     sizes: dict[str, list[int]] = {}
     rng = np.random.default_rng(0)
+    prev_graph: dict[str, Any] = {}
     with one_blas_thread():
         for mask, p in seq[:: args.every]:
             try:
@@ -177,7 +186,11 @@ def main(argv: list[str] | None = None) -> int:
                     if gm.graph is None or fine is None or len(gm.levels) != 2:
                         continue
                     sizes[name] = gm.sizes
-                    setup_rows[name].append(reps(lambda gm=gm: gm._coarse_setup(G.MAX_COARSE_LU), 20))
+                    # a rebuild as a re-planner does it: the graph levels of an earlier mask as the hint
+                    hint = prev_graph.get(name)
+                    prev_graph[name] = gm.graph
+                    if hint is not None:
+                        setup_rows[name].append(reps(lambda gm=gm, h=hint: gm._coarse_setup(G.MAX_COARSE_LU, h), 20))
                     (_, it, res), w, c = timed(lambda gm=gm, rhs=rhs: G.pcg(gm, rhs, None, 1e-10))
                     assert res <= 1e-10
                     pcg_rows[name].append((w, c))

@@ -283,7 +283,10 @@ def test_the_compiled_first_graph_level_equals_the_sparse_products(monkeypatch, 
         cy[1:-1, :] = (m[1:, :] & m[:-1, :]) * rng.integers(0, 3, (36, 46))
         levels.append(G.Level(m, cx, cy, np.where(m, rng.integers(1, 3, m.shape), 0)))
     for lv in levels:
-        A, cpos, agg = first_graph_level(lv.m, lv.cx, lv.cy, lv.diag)
+        A, cpos, agg, keys = first_graph_level(lv.m, lv.cx, lv.cy, lv.diag)
+        first = np.full(A.shape[0], lv.m.size)
+        np.minimum.at(first, agg[lv.m], np.flatnonzero(lv.m.ravel()))
+        assert np.array_equal(keys, first)  # each aggregate's first cell (ascending)
         Ar, cposr, aggr = _sparse_first_level(lv)
         assert A.shape == Ar.shape and A.has_sorted_indices and Ar.has_sorted_indices
         for a, b in ((A.indptr, Ar.indptr), (A.indices, Ar.indices), (A.data, Ar.data), (cpos, cposr), (agg, aggr)):
@@ -328,3 +331,80 @@ def test_the_last_levels_sweep_from_zero_is_the_general_sweep_to_the_bit(monkeyp
         F.pack(rng.standard_normal(lv.shape) - 2.0, X)
         L.sweep64_from_zero(X, B, pl.C, pl.D, first)
         assert np.array_equal(_bits(X), _bits(ref)) and np.abs(ref).max() > 0
+
+
+# -- a rebuild's factor in the previous build's elimination order (hpfviz.field.gmg_ldl)
+
+def test_the_compiled_ldl_in_superlus_order_is_superlus_factor_to_round_off():
+    from hpfviz.field import gmg_ldl as GL
+
+    sc = maze()
+    prob, _, _ = build_problem(sc.occupancy(), sc.grid(), sc.start, sc.goal)
+    A, _, _ = prob.system()
+    A = sp.csr_matrix(A)
+    ref = GG.ldl_factor(A)
+    fac = GL.ldl_ordered(A, ref[0])
+    assert np.array_equal(fac[0], ref[0]) and np.array_equal(fac[1], ref[1]) and np.array_equal(fac[2], ref[2])
+    assert np.max(np.abs(fac[3] - ref[3])) <= 1e-12 * np.max(np.abs(ref[3]))
+    assert np.max(np.abs(fac[4] / ref[4] - 1.0)) <= 1e-12
+    b = np.random.default_rng(3).standard_normal(A.shape[0])
+    x, y = np.empty_like(b), np.empty_like(b)
+    GG._ldl_solve(*fac, b, x, y)
+    assert np.linalg.norm(A @ x - b) <= 1e-10 * np.linalg.norm(b)
+    # any order gives an exact factor (more fill); an indefinite matrix is refused
+    perm = np.random.default_rng(4).permutation(A.shape[0])
+    fac = GL.ldl_ordered(A, perm)
+    GG._ldl_solve(*fac, b, x, y)
+    assert np.linalg.norm(A @ x - b) <= 1e-9 * np.linalg.norm(b) and fac[2].size > ref[2].size
+    with pytest.raises(ValueError):
+        GL.ldl_ordered(sp.csr_matrix(A - 10.0 * sp.eye(A.shape[0])), ref[0])
+
+
+def test_a_mapped_order_keeps_the_kept_unknowns_ranks():
+    from hpfviz.field import gmg_ldl as GL
+
+    A = sp.csr_matrix(sp.diags([-np.ones(5), 2.5 * np.ones(6), -np.ones(5)], [-1, 0, 1]))
+    old_keys = np.array([10, 20, 30, 40, 50])
+    old_perm = np.array([4, 0, 3, 1, 2])  # unknown -> position
+    keys = np.array([10, 20, 25, 30, 40, 50])  # 25 is new; its neighbours are 20 (rank 0) and 30 (rank 3)
+    perm = GL.mapped_order(A, keys, old_keys, old_perm)
+    assert sorted(perm) == list(range(6))
+    order = np.argsort(perm)  # position -> unknown
+    assert list(keys[order]) == [25, 20, 40, 50, 30, 10]  # kept ranks, the new one just before its earliest neighbour
+
+
+def test_a_rebuild_takes_the_previous_order_and_solves_as_superlus_factor(monkeypatch, belief):
+    """A few more cells fixed (a discovered obstacle): the hinted rebuild's factor has the fill of
+    the order it descends from, and CG takes the iterations of a SuperLU build to the same answer."""
+    superlu = GG.ldl_factor
+    for name, prob, packed, _ in _hierarchy_pairs(monkeypatch, belief):
+        u, cx, cy, dg, rhs = prob.stencil()
+        if len(packed.graph.levels) != 1:  # only a single graph level is factored in a hinted order
+            continue
+        m2 = u.copy()
+        jj, ii = np.nonzero(u)
+        pick = np.random.default_rng(1).choice(len(jj), 30, replace=False)
+        m2[jj[pick], ii[pick]] = False  # 30 unknowns leave: their neighbours couple to a fixed cell
+        dg2 = dg.copy()
+        cx2, cy2 = cx.copy(), cy.copy()
+        for j, i in zip(jj[pick], ii[pick], strict=True):
+            for jn, i_n, face in ((j, i - 1, (cx2, j, i)), (j, i + 1, (cx2, j, i + 1)), (j - 1, i, (cy2, j, i)),
+                                  (j + 1, i, (cy2, j + 1, i))):
+                arr, fj, fi = face
+                if 0 <= jn < u.shape[0] and 0 <= i_n < u.shape[1] and m2[jn, i_n] and arr[fj, fi] != 0:
+                    dg2[jn, i_n] += arr[fj, fi]
+                arr[fj, fi] = 0.0
+        dg2[~m2] = 0.0
+        calls = []
+        monkeypatch.setattr(GG, "ldl_factor", lambda A, calls=calls: calls.append(A.shape[0]) or superlu(A))
+        hinted = G.GMG(G.Level(m2, cx2, cy2, dg2), hint=packed.graph)
+        assert not calls, name  # no SuperLU factor in a hinted rebuild
+        fresh = G.GMG(G.Level(m2, cx2, cy2, dg2))
+        assert calls == [fresh.graph.levels[0].n]
+        fac, ref = hinted.graph.factor, fresh.graph.factor
+        assert fac is not None and ref is not None and hinted.graph.fill == packed.graph.fill
+        assert fac[2].size <= 1.05 * packed.graph.fill * hinted.graph.levels[0].n
+        xh, ith, resh = G.pcg(hinted, rhs * m2, None, 1e-10)
+        xf, itf, resf = G.pcg(fresh, rhs * m2, None, 1e-10)
+        assert resh <= 1e-10 and abs(ith - itf) <= 1, name
+        assert np.max(np.abs(xh - xf)[m2]) <= 1e-8 * np.max(np.abs(xf))

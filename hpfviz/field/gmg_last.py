@@ -4,10 +4,11 @@ The last grid level hands its residual to the graph levels of :mod:`hpfviz.field
 adds their correction back.  In the natural layout its red-black sweeps run in stride-2 loops
 that the compiler cannot vectorise; here the level has the packed layout of
 :mod:`hpfviz.field.gmg_fine` (byte conductances, unit-stride rows), and its whole part of the
-V-cycle is three compiled calls: the sweeps and the residual into the graph levels'
-right-hand side, their W-cycle, the prolongation and the post-sweeps.  (One call around the
-W-cycle would save a microsecond, but numba's disk cache cannot hold a function that calls the
-recursive W-cycle: loaded from the cache, it crashes.)
+V-cycle is one compiled call when a single graph level lies below (solved by its LDL^T factor:
+the sweeps, the residual into the graph level's right-hand side, the factor's solve, the
+prolongation and the post-sweeps), else three around the graph levels' W-cycle (numba's disk
+cache cannot hold a function that calls the recursive W-cycle: loaded from the cache, it
+crashes).
 
 It keeps the natural level's arithmetic exactly: a float64 iterate and right-hand side, the
 float32 conductances and 1/diagonal of the natural smoother (small integers: the bytes hold them
@@ -26,7 +27,7 @@ import numpy as np
 from ._jit import jit, jit_inline
 from ._types import BoolArray, ByteArray, Float32Array, FloatArray, IntArray
 from .gmg_fine import GridLevel, _row_g, _small_integers, pack, sweep_g
-from .gmg_graph import GraphHierarchy
+from .gmg_graph import GraphHierarchy, _ldl_solve
 
 
 @jit_inline
@@ -116,6 +117,18 @@ def last_up(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, agg: In
 
 
 @jit
+def last_cycle_ldl(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, G: FloatArray, agg: IntArray,
+                   perm: IntArray, Lp: IntArray, Li: IntArray, Lx: FloatArray, dinv: FloatArray, rc: FloatArray,
+                   e: FloatArray, y: FloatArray, alpha: float, nu: int) -> None:
+    """The last level's whole V-cycle when a single graph level lies below, solved by its LDL^T
+    factor: :func:`last_down`, the factor's solve of ``rc`` into ``e`` (``y`` scratch; what
+    :func:`~hpfviz.field.gmg_graph._wcycle` does on a single level), :func:`last_up`."""
+    last_down(X, B, C, D, G, agg, rc, nu)
+    _ldl_solve(perm, Lp, Li, Lx, dinv, rc, e, y)
+    last_up(X, B, C, D, agg, e, alpha, nu)
+
+
+@jit
 def _encode_last(m: BoolArray, cx: FloatArray, cy: FloatArray, C: ByteArray) -> None:
     """Packed byte conductances (left, right, lower, upper; 0 off the mask ``m``)."""
     ny, nx = m.shape
@@ -164,6 +177,12 @@ class PackedLast:
     def cycle(self, graph: GraphHierarchy, alpha: float, nu: int) -> FloatArray:
         """The V-cycle for the right-hand side in ``self.B`` -> the packed correction (``self.X``,
         valid until the next call)."""
+        fac = graph.factor
+        if len(graph.levels) == 1 and fac is not None:  # one compiled call
+            n = graph.levels[0].n
+            last_cycle_ldl(self.X, self.B, self.C, self.D, self.G, self.agg, *fac, graph._B[:n], graph._X[:n],
+                           graph._R[:n], alpha, nu)
+            return self.X
         last_down(self.X, self.B, self.C, self.D, self.G, self.agg, graph.rhs(), nu)
         last_up(self.X, self.B, self.C, self.D, self.agg, graph.cycle(graph.rhs()), alpha, nu)
         return self.X

@@ -103,6 +103,51 @@ def _ldl_solve(perm: AnyIntArray, Lp: AnyIntArray, Li: AnyIntArray, Lx: FloatArr
 
 
 @jit
+def _ldl_solve_rows(perm: AnyIntArray, Rp: AnyIntArray, Rj: AnyIntArray, Rx: FloatArray, Lp: AnyIntArray,
+                    Li: AnyIntArray, Lx: FloatArray, dinv: FloatArray, b: FloatArray, x: FloatArray,
+                    y: FloatArray) -> None:
+    """:func:`_ldl_solve` with the forward solve by the rows of L (``Rp``, ``Rj``, ``Rx``: L's
+    strict lower part in CSR, columns ascending): each ``y[i]`` takes its subtractions in the
+    same order, in a register instead of through memory, so the result is the same to the bit."""
+    n = b.shape[0]
+    for i in range(n):
+        y[perm[i]] = b[i]
+    for i in range(n):
+        s = y[i]
+        for p in range(Rp[i], Rp[i + 1]):
+            s -= Rx[p] * y[Rj[p]]
+        y[i] = s
+    for j in range(n - 1, -1, -1):
+        s = y[j] * dinv[j]
+        for p in range(Lp[j], Lp[j + 1]):
+            s -= Lx[p] * y[Li[p]]
+        y[j] = s
+    for i in range(n):
+        x[i] = y[perm[i]]
+
+
+@jit
+def _rows_of(Lp: AnyIntArray, Li: AnyIntArray, Lx: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """CSR (columns ascending) of the CSC ``(Lp, Li, Lx)``."""
+    n = Lp.shape[0] - 1
+    Rp = np.zeros(n + 1, dtype=np.int64)
+    for p in range(Lp[n]):
+        Rp[Li[p] + 1] += 1
+    for i in range(n):
+        Rp[i + 1] += Rp[i]
+    fill = Rp[:n].copy()
+    Rj = np.empty(Lp[n], dtype=np.int64)
+    Rx = np.empty(Lp[n])
+    for j in range(n):
+        for p in range(Lp[j], Lp[j + 1]):
+            q = fill[Li[p]]
+            Rj[q] = j
+            Rx[q] = Lx[p]
+            fill[Li[p]] = q + 1
+    return Rp, Rj, Rx
+
+
+@jit
 def _vsolve(k: int, b: FloatArray, roff: AnyIntArray, indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray,
             diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, fac: Factor, X: FloatArray,
             B: FloatArray, R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
@@ -292,6 +337,8 @@ class GraphHierarchy:
                 self.factor = ldl_factor(last.A)
                 self.fill = self.factor[2].size / last.n
         self.keys = keys if len(self.levels) == 1 and self.factor is not None else None
+        # the factor's L by rows too, for the forward solve of a single level (gmg_last)
+        self.rows = _rows_of(*self.factor[1:4]) if len(self.levels) == 1 and self.factor is not None else None
         self.alpha = alpha
         self.nu = nu
         self.gamma = GAMMA

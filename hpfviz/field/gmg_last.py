@@ -27,7 +27,7 @@ import numpy as np
 from ._jit import jit, jit_inline
 from ._types import BoolArray, ByteArray, Float32Array, FloatArray, IntArray
 from .gmg_fine import GridLevel, _row_g, _small_integers, pack, sweep_g
-from .gmg_graph import GraphHierarchy, _ldl_solve
+from .gmg_graph import GraphHierarchy, _ldl_solve_rows
 
 
 @jit_inline
@@ -118,13 +118,15 @@ def last_up(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, agg: In
 
 @jit
 def last_cycle_ldl(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, G: FloatArray, agg: IntArray,
-                   perm: IntArray, Lp: IntArray, Li: IntArray, Lx: FloatArray, dinv: FloatArray, rc: FloatArray,
-                   e: FloatArray, y: FloatArray, alpha: float, nu: int) -> None:
+                   perm: IntArray, Lp: IntArray, Li: IntArray, Lx: FloatArray, dinv: FloatArray, Rp: IntArray,
+                   Rj: IntArray, Rx: FloatArray, rc: FloatArray, e: FloatArray, y: FloatArray, alpha: float,
+                   nu: int) -> None:
     """The last level's whole V-cycle when a single graph level lies below, solved by its LDL^T
-    factor: :func:`last_down`, the factor's solve of ``rc`` into ``e`` (``y`` scratch; what
-    :func:`~hpfviz.field.gmg_graph._wcycle` does on a single level), :func:`last_up`."""
+    factor (L also by rows: ``Rp``, ``Rj``, ``Rx``): :func:`last_down`, the factor's solve of
+    ``rc`` into ``e`` (``y`` scratch; what :func:`~hpfviz.field.gmg_graph._wcycle` does on a
+    single level, to the bit), :func:`last_up`."""
     last_down(X, B, C, D, G, agg, rc, nu)
-    _ldl_solve(perm, Lp, Li, Lx, dinv, rc, e, y)
+    _ldl_solve_rows(perm, Rp, Rj, Rx, Lp, Li, Lx, dinv, rc, e, y)
     last_up(X, B, C, D, agg, e, alpha, nu)
 
 
@@ -177,11 +179,11 @@ class PackedLast:
     def cycle(self, graph: GraphHierarchy, alpha: float, nu: int) -> FloatArray:
         """The V-cycle for the right-hand side in ``self.B`` -> the packed correction (``self.X``,
         valid until the next call)."""
-        fac = graph.factor
-        if len(graph.levels) == 1 and fac is not None:  # one compiled call
+        fac, rows = graph.factor, graph.rows
+        if len(graph.levels) == 1 and fac is not None and rows is not None:  # one compiled call
             n = graph.levels[0].n
-            last_cycle_ldl(self.X, self.B, self.C, self.D, self.G, self.agg, *fac, graph._B[:n], graph._X[:n],
-                           graph._R[:n], alpha, nu)
+            last_cycle_ldl(self.X, self.B, self.C, self.D, self.G, self.agg, *fac, *rows, graph._B[:n],
+                           graph._X[:n], graph._R[:n], alpha, nu)
             return self.X
         last_down(self.X, self.B, self.C, self.D, self.G, self.agg, graph.rhs(), nu)
         last_up(self.X, self.B, self.C, self.D, self.agg, graph.cycle(graph.rhs()), alpha, nu)

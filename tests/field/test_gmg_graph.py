@@ -408,3 +408,21 @@ def test_a_rebuild_takes_the_previous_order_and_solves_as_superlus_factor(monkey
         xf, itf, resf = G.pcg(fresh, rhs * m2, None, 1e-10)
         assert resh <= 1e-10 and abs(ith - itf) <= 1, name
         assert np.max(np.abs(xh - xf)[m2]) <= 1e-8 * np.max(np.abs(xf))
+
+
+def test_the_ldl_solve_by_rows_is_the_column_solve_to_the_bit():
+    sc = maze()
+    prob, _, _ = build_problem(sc.occupancy(), sc.grid(), sc.start, sc.goal)
+    A, _, _ = prob.system()
+    fac = GG.ldl_factor(A)
+    rows = GG._rows_of(*fac[1:4])
+    L = sp.csc_matrix((fac[3], fac[2], fac[1]), shape=A.shape).tocsr()
+    L.sort_indices()
+    assert np.array_equal(rows[0], L.indptr) and np.array_equal(rows[1], L.indices) and np.array_equal(rows[2], L.data)
+    rng = np.random.default_rng(9)
+    for _ in range(3):
+        b = rng.standard_normal(A.shape[0])
+        x, y, x2, y2 = (np.empty_like(b) for _ in range(4))
+        GG._ldl_solve(*fac, b, x, y)
+        GG._ldl_solve_rows(fac[0], *rows, *fac[1:], b, x2, y2)
+        assert np.array_equal(x.view(np.uint8), x2.view(np.uint8))

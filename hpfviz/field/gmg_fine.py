@@ -375,7 +375,7 @@ def pcg_packed(
 # float32 otherwise.  ``np.float32(c)`` converts either exactly, so both give the same arithmetic.)
 
 @jit_inline
-def _row_g(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Array, bc: Float32Array,
+def _row_g(xc: AnyFloatArray, xm: AnyFloatArray, xd: AnyFloatArray, xu: AnyFloatArray, bc: AnyFloatArray,
            cl: Conductances, cr: Conductances, cdn: Conductances, cup: Conductances, dc: Float32Array,
            s: int) -> None:
     for k in range(1, xc.shape[0] - 1):
@@ -385,9 +385,10 @@ def _row_g(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Arra
 
 
 @jit
-def sweep_g(X: Float32Array, B: Float32Array, C: Conductances, D: Float32Array, first: int) -> None:
+def sweep_g(X: AnyFloatArray, B: AnyFloatArray, C: Conductances, D: Float32Array, first: int) -> None:
     """Red-black sweep of a packed coarse level; ``C (4, 2, ny+2, W+2)`` the left, right, lower,
-    upper conductances, ``D`` 1/diagonal (0 off the unknowns)."""
+    upper conductances, ``D`` 1/diagonal (0 off the unknowns); ``X``, ``B`` float32, or float64
+    on the packed last level (:mod:`hpfviz.field.gmg_last`)."""
     ny = X.shape[1] - 2
     for jj in range(ny + 1):
         for h in range(2):

@@ -171,6 +171,8 @@ class PackedLast:
         self.G = np.zeros(self.pshape)
         pack(np.ascontiguousarray(diag), self.G)
         self.agg = np.ascontiguousarray(agg, dtype=np.int64)
+        self.X: FloatArray
+        self.B: FloatArray
         if reuse is not None and reuse.pshape == self.pshape:
             self.X, self.B = reuse.X, reuse.B  # work arrays: X is overwritten, B written whole by the finer level
         else:

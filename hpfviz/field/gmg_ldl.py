@@ -120,7 +120,7 @@ def _numeric(Ap: IntArray, Ai: IntArray, Ax: FloatArray, parent: IntArray, Lp: I
         if not dk > 0.0:
             return k
         D[k] = dk
-    return n
+    return int(n)
 
 
 def ldl_ordered(A: sp.csr_matrix, perm: IntArray) -> tuple[IntArray, IntArray, IntArray, FloatArray, FloatArray]:
@@ -141,7 +141,7 @@ def ldl_ordered(A: sp.csr_matrix, perm: IntArray) -> tuple[IntArray, IntArray, I
     Li = np.empty(int(Lp[-1]), dtype=np.int64)
     Lx = np.empty(int(Lp[-1]))
     D = np.empty(n)
-    if _numeric(Ap, Ai, Ax, parent, Lp, Li, Lx, D) != n:
+    if int(_numeric(Ap, Ai, Ax, parent, Lp, Li, Lx, D)) != n:
         raise ValueError("not a symmetric positive definite matrix")
     return perm, Lp, Li, Lx, 1.0 / D
 

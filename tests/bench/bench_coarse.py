@@ -202,13 +202,13 @@ def main(argv: list[str] | None = None) -> int:
                     last = gm.last
                     Zw = Z.copy()  # each call from the same iterate (the copy is timed in both)
                     if last is not None:  # restriction + the packed last level + prolongation
-                        def coarse(gm=gm, fine=fine, Z=Z, Zw=Zw, last=last) -> None:
+                        def coarse(gm=gm, fine=fine, Z=Z, Zw=Zw, last=last, B32=B32) -> None:
                             assert gm.graph is not None
                             Zw[...] = Z
                             T.residual_restrict_packed(Zw, B32, fine.code, last.B)
                             T.prolong_add_packed(Zw, last.cycle(gm.graph, gm.alpha, gm.nu), fine.D, gm.alpha)
                     else:  # restriction + the natural last level + prolongation
-                        def coarse(gm=gm, fine=fine, Z=Z, Zw=Zw, last=last) -> None:
+                        def coarse(gm=gm, fine=fine, Z=Z, Zw=Zw, last=last, B32=B32) -> None:
                             Zw[...] = Z
                             rc = gm._buffer(("rc", 0), gm.levels[1].shape)
                             F.residual_restrict(Zw, B32, fine.code, rc)

@@ -348,13 +348,14 @@ class GraphHierarchy:
         self._acc = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
 
     fill = 0.0  # nonzeros of L per unknown of the last SuperLU order this factor's order descends from
+    chain = 0  # mapped orders since that SuperLU build (gmg_ldl.MAX_CHAIN)
 
     def _factor_by_hint(self, keys: IntArray | None, hint: GraphHierarchy | None) -> Factor | None:
         """The factor in ``hint``'s elimination order mapped onto these unknowns, while its fill
         stays within ``FILL_SLACK`` of the SuperLU order it descends from; else None."""
-        from .gmg_ldl import FILL_SLACK, ldl_ordered, mapped_order
+        from .gmg_ldl import FILL_SLACK, MAX_CHAIN, ldl_ordered, mapped_order
 
-        if keys is None or hint is None or hint.keys is None or hint.factor is None:
+        if keys is None or hint is None or hint.keys is None or hint.factor is None or hint.chain >= MAX_CHAIN:
             return None
         A = self.levels[0].A
         try:
@@ -364,6 +365,7 @@ class GraphHierarchy:
         if fac[2].size > FILL_SLACK * hint.fill * A.shape[0]:
             return None
         self.fill = hint.fill
+        self.chain = hint.chain + 1
         return fac
 
     def _flatten(self) -> None:

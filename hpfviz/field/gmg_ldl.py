@@ -14,9 +14,12 @@ fits: its unknowns (aggregates) are the previous ones but for a few, so this mod
   triangular solve.
 
 The factor is exact for its matrix (to round-off), so the coarse solve and CG's iterations are
-those of SuperLU's factor; its rounding differs from SuperLU's.  The caller checks the fill
-(nonzeros of L per unknown) against the last SuperLU build's and goes back to SuperLU when the
-order has drifted.
+those of SuperLU's factor; its rounding differs from SuperLU's.  A mapped order drifts from a
+good one as the masks change: on the 256^2 paper room's belief masks, rebuilt every 7th re-plan,
+the factor had 3% more nonzeros than SuperLU's own order after one mapped rebuild, 5% after
+two, 7% after four and 20% after twenty.  So the caller goes back to SuperLU after
+``MAX_CHAIN`` mapped rebuilds in a row, or when the fill per unknown exceeds that of the
+SuperLU build the order descends from by ``FILL_SLACK``.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from ._jit import jit
 from ._types import AnyIntArray, FloatArray, IntArray
 
 FILL_SLACK = 1.05  # a mapped order is used while its fill per unknown is within this of SuperLU's
+MAX_CHAIN = 3  # ... and for at most this many rebuilds in a row
 
 
 @jit

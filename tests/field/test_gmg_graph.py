@@ -426,3 +426,19 @@ def test_the_ldl_solve_by_rows_is_the_column_solve_to_the_bit():
         GG._ldl_solve(*fac, b, x, y)
         GG._ldl_solve_rows(fac[0], *rows, *fac[1:], b, x2, y2)
         assert np.array_equal(x.view(np.uint8), x2.view(np.uint8))
+
+
+def test_mapped_orders_go_back_to_superlu_after_a_chain(monkeypatch, belief):
+    from hpfviz.field import gmg_ldl as GL
+
+    _, prob, packed, _ = _hierarchy_pairs(monkeypatch, belief)[2]  # the belief: one graph level
+    lv = G.Level(*prob.stencil()[:4])
+    superlu = GG.ldl_factor
+    calls = []
+    monkeypatch.setattr(GG, "ldl_factor", lambda A: calls.append(1) or superlu(A))
+    g = packed.graph
+    chain = []
+    for _ in range(2 * GL.MAX_CHAIN + 2):
+        g = G.GMG(lv, hint=g).graph
+        chain.append(g.chain)
+    assert chain == [*range(1, GL.MAX_CHAIN + 1), 0] * 2 and len(calls) == 2

@@ -34,7 +34,6 @@ from .pcg import CGOps, cg_iterate
 
 if TYPE_CHECKING:
     from .gmg_graph import GraphHierarchy
-    from .gmg_last import PackedLast
 
 S = TypeVar("S", bound=np.floating[Any])
 Conductances = Float32Array | ByteArray
@@ -55,13 +54,23 @@ class GridLevel(Protocol):
     def dg(self) -> FloatArray: ...
 
 
+class LastLevel(Protocol):
+    """What the packed levels call of a packed last level (:class:`hpfviz.field.gmg_last.PackedLast`)."""
+
+    B: FloatArray  # its right-hand side, which the finer level restricts into
+
+    def cycle(self, graph: GraphHierarchy, alpha: float, nu: int) -> FloatArray: ...
+
+
 class Hierarchy(Protocol):
     """What the packed levels read of the multigrid hierarchy (:class:`hpfviz.field.gmg.GMG`)."""
 
     nu: int
     alpha: float
-    last: PackedLast | None  # the last grid level packed, over graph levels (hpfviz.field.gmg_last)
     graph: GraphHierarchy | None
+
+    @property
+    def last(self) -> LastLevel | None: ...  # the last grid level packed, over graph levels (gmg_last)
 
     @property
     def levels(self) -> Sequence[GridLevel]: ...

@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from ._jit import jit, jit_inline
 from ._types import BoolArray, Float32Array, FloatArray, IntArray, Progress
 from .gmg_coarse import first_graph_level
-from .gmg_fine import PackedFine, PackedLevel, pack, pcg_packed, unpack
+from .gmg_fine import WARM_UPS, PackedFine, PackedLevel, pack, pcg_packed, unpack
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
 from .gmg_last import PackedLast
 from .pcg import CGOps, cg_iterate
@@ -547,3 +547,26 @@ def solve_gmg_problem(
     return V, SolveExtra(iterations=it, setup_s=setup, residual=res, levels=len(gm.levels),
                          reused=gm.reused_coarse)
 
+
+
+def warm_up_coarse() -> None:
+    """Load the kernels of a packed last level over one graph level solved by its factor, and of
+    a rebuild in a previous order (:mod:`hpfviz.field.gmg_ldl`), which the engine's small
+    warm-up solves do not reach: squares of 90 x 90 and 180 x 180 (their last grid level 45 x 45,
+    about 530 aggregates, below the fine level or below a packed level), solved, then rebuilt
+    with the first build as the hint."""
+    for n in (90, 180):
+        m = np.ones((n, n), dtype=bool)
+        cx, cy = np.ones((n, n + 1)), np.ones((n + 1, n))
+        cx[:, [0, n]] = 0.0
+        cy[[0, n], :] = 0.0
+        dg = np.zeros((n, n))
+        dg[0, 0] = 1.0
+        b = np.zeros((n, n))
+        b[0, 0] = 1.0
+        gm = GMG(Level(m, cx, cy, dg), max_lu=0)
+        pcg(gm, b, None, 1e-3, maxiter=2)
+        pcg(GMG(Level(m, cx, cy, dg), max_lu=0, hint=gm.graph), b, None, 1e-3, maxiter=2)
+
+
+WARM_UPS.append(warm_up_coarse)

@@ -21,7 +21,7 @@ only has to be a good, fixed approximation of A^-1; its rounding at 1e-7 costs n
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, TypeVar, overload
 
 import numpy as np
@@ -532,11 +532,17 @@ class PackedLevel:
         return X
 
 
+WARM_UPS: list[Callable[[], None]] = []
+"""More kernels for :func:`warm_up_levels` to load, from the modules above this one
+(:mod:`hpfviz.field.gmg` adds its coarse side's)."""
+
+
 def warm_up_levels() -> None:
     """Load the packed coarse-level kernels that a small warm-up solve leaves out (a 4 x 4 level
     of each conductance type): the float32 ones (NAHPF hierarchies with an intermediate level)
     the transfers between two packed coarse levels (hierarchies of five levels and more) and the
-    natural entry of a packed level, below a natural fine level (NAHPF)."""
+    natural entry of a packed level, below a natural fine level (NAHPF); then those of
+    :data:`WARM_UPS`."""
     n = 4
     for cond in (1.0, 0.5):
         cx, cy = np.full((n, n + 1), cond), np.full((n + 1, n), cond)
@@ -553,6 +559,8 @@ def warm_up_levels() -> None:
         prolong_add_packed(pl.X, coarse, pl.D, 1.0)
     pack(np.zeros((n, n)), pl.B)
     unpack(pl.X, np.zeros((n + 2, n + 2))[1:-1, 1:-1])
+    for f in WARM_UPS:
+        f()
 
 
 class _Level(NamedTuple):

@@ -38,8 +38,10 @@ import scipy.sparse as sp
 
 from ._jit import jit, jit_inline
 from ._types import BoolArray, Float32Array, FloatArray, IntArray, Progress
-from .gmg_fine import PackedFine, PackedLevel, pcg_packed
+from .gmg_coarse import first_graph_level
+from .gmg_fine import WARM_UPS, PackedFine, PackedLevel, pack, pcg_packed, unpack
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
+from .gmg_last import PackedLast
 from .pcg import CGOps, cg_iterate
 from .solvers import SolveExtra
 
@@ -294,16 +296,21 @@ class GMG:
     agg2d: IntArray | None
     coarse_mask: BoolArray
     reused_coarse: bool
+    last: PackedLast | None
 
     def __init__(self, fine: Level, alpha: float = ALPHA, nu: int = NU, packed: bool = True,
-                 reuse: GMG | None = None, max_lu: int | None = None) -> None:
+                 reuse: GMG | None = None, max_lu: int | None = None, packed_last: bool = True,
+                 hint: GraphHierarchy | None = None) -> None:
+        """``reuse``: a previous hierarchy whose solve below the grid levels this one may take
+        (:meth:`_reuse_coarse`); ``hint``: a previous hierarchy's graph levels whose elimination
+        order a new factor may take (:class:`~hpfviz.field.gmg_graph.GraphHierarchy`)."""
         self.levels = [fine]
-        while self.levels[-1].m.sum() > COARSEST and min(self.levels[-1].shape) > 2:
+        while (n := np.count_nonzero(self.levels[-1].m)) > COARSEST and min(self.levels[-1].shape) > 2:
             lv = self.levels[-1]
             # stop the grid coarsening where 2x2 blocks would leak across walls (thin maze walls
             # at the coarse scale): a leaky coarse problem is a poor preconditioner (10x
             # iterations); below it the leak-free graph aggregation of gmg_graph takes over
-            if lv.leaky_blocks() > LEAK_TOL * lv.m.sum() / 4:
+            if lv.leaky_blocks() > LEAK_TOL * n / 4:
                 break
             self.levels.append(lv.coarsen())
         self.alpha = alpha
@@ -311,7 +318,7 @@ class GMG:
         self._buffers: dict[Hashable, FloatArray] = {}
         self.reused_coarse = reuse is not None and self._reuse_coarse(reuse)
         if not self.reused_coarse:
-            self._coarse_setup(MAX_COARSE_LU if max_lu is None else max_lu)
+            self._coarse_setup(MAX_COARSE_LU if max_lu is None else max_lu, hint)
         # the fine level in packed float32 byte-code form when its stencil allows (eq. 1 problems)
         self.fine: PackedFine | None = None
         if packed and len(self.levels) > 1:
@@ -321,21 +328,34 @@ class GMG:
         self.packed_levels: dict[int, PackedLevel] = {}
         if packed:
             self.packed_levels = {k: PackedLevel(self.levels[k]) for k in range(1, len(self.levels) - 1)}
+        # the last grid level packed too when graph levels lie below it (same arithmetic: the
+        # natural form is kept for the exact solves, which read it, and for general conductances)
+        self.last = None
+        if packed and packed_last and self.graph is not None and self.agg2d is not None and len(self.levels) > 1:
+            lv = self.levels[-1]
+            self.last = PackedLast.build(lv, lv.diag, lv.invd32, self.agg2d,
+                                         reuse=reuse.last if self.reused_coarse and reuse is not None else None)
 
-    def _coarse_setup(self, max_lu: int) -> None:
+    def _coarse_setup(self, max_lu: int, hint: GraphHierarchy | None = None) -> None:
         """Below the last grid level: a dense Cholesky solve when it is small, a sparse LU up to
         ``max_lu`` unknowns, else the graph levels of :mod:`hpfviz.field.gmg_graph`
         (aggregates = connected parts of its 2x2 blocks)."""
         import scipy.linalg as sl
 
         last = self.levels[-1]
-        A, idx = last.matrix()
-        A = A.tocsr()
         self.graph = self.chol = self.lu = self.agg2d = None
         self.coarse_mask = last.m  # the unknowns the exact / graph solve was built for
-        n = A.shape[0]
+        n = int(np.count_nonzero(last.m))
         if n == 0:
             return
+        if n > max_lu:
+            direct = first_graph_level(last.m, last.cx, last.cy, last.diag)
+            if direct is not None:  # integer stencils: the same first graph level, without the sparse products
+                Ac, cpos, self.agg2d, keys = direct
+                self.graph = GraphHierarchy(Ac, cpos, self.alpha, self.nu, keys=keys, hint=hint)
+                return
+        A, idx = last.matrix()
+        A = A.tocsr()
         if n <= DENSE_MAX:
             self.chol = sl.cho_factor(A.toarray(), lower=True, check_finite=False)
             return
@@ -398,6 +418,11 @@ class GMG:
         ny, nx = lv.shape
         vp = self._buffer(("vp", k), (ny + 2, nx + 2))  # reused: each result is consumed before the next cycle
         last = k == len(self.levels) - 1
+        if last and self.last is not None:  # natural entry to the packed last level
+            assert self.graph is not None
+            pack(b, self.last.B)
+            unpack(self.last.cycle(self.graph, self.alpha, self.nu), vp[1:-1, 1:-1])
+            return vp
         if last and self.graph is None:
             cm = self.coarse_mask  # the last level's mask, or the one a reused factor was built for
             if self.lu is not None:
@@ -470,6 +495,7 @@ class HierarchyCache:
 
     def __init__(self) -> None:
         self.gmg: GMG | None = None
+        self.hint: GraphHierarchy | None = None  # the last solve's graph levels (their elimination order)
         self.fresh_iterations = 0  # CG iterations of the last solve whose coarse solve was new
         self.built = 0  # solves that built their coarse solve
         self.reused = 0  # solves that reused one
@@ -480,6 +506,7 @@ class HierarchyCache:
 
     def record(self, gm: GMG, iterations: int) -> None:
         """Note the solve ``gm`` just finished in ``iterations``."""
+        self.hint = gm.graph if gm.graph is not None else self.hint
         if gm.reused_coarse:
             self.reused += 1
             self.gmg = None if iterations > self.fresh_iterations + STALE_EXTRA else gm
@@ -507,7 +534,8 @@ def solve_gmg_problem(
     Returns ``(V (ny, nx) with NaN off the domain, dict(iterations, setup_s, residual))``."""
     t0 = time.perf_counter()
     u, cx, cy, dg, rhs = prob.stencil()
-    gm = GMG(Level(u, cx, cy, dg), reuse=None if cache is None else cache.take())
+    gm = GMG(Level(u, cx, cy, dg), reuse=None if cache is None else cache.take(),
+             hint=None if cache is None else cache.hint)
     setup = time.perf_counter() - t0
     x0 = None if x0_grid is None else np.nan_to_num(np.where(u, x0_grid, 0.0))
     x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, maxiter=maxiter, progress=progress)
@@ -519,3 +547,26 @@ def solve_gmg_problem(
     return V, SolveExtra(iterations=it, setup_s=setup, residual=res, levels=len(gm.levels),
                          reused=gm.reused_coarse)
 
+
+
+def warm_up_coarse() -> None:
+    """Load the kernels of a packed last level over one graph level solved by its factor, and of
+    a rebuild in a previous order (:mod:`hpfviz.field.gmg_ldl`), which the engine's small
+    warm-up solves do not reach: squares of 90 x 90 and 180 x 180 (their last grid level 45 x 45,
+    about 530 aggregates, below the fine level or below a packed level), solved, then rebuilt
+    with the first build as the hint."""
+    for n in (90, 180):
+        m = np.ones((n, n), dtype=bool)
+        cx, cy = np.ones((n, n + 1)), np.ones((n + 1, n))
+        cx[:, [0, n]] = 0.0
+        cy[[0, n], :] = 0.0
+        dg = np.zeros((n, n))
+        dg[0, 0] = 1.0
+        b = np.zeros((n, n))
+        b[0, 0] = 1.0
+        gm = GMG(Level(m, cx, cy, dg), max_lu=0)
+        pcg(gm, b, None, 1e-3, maxiter=2)
+        pcg(GMG(Level(m, cx, cy, dg), max_lu=0, hint=gm.graph), b, None, 1e-3, maxiter=2)
+
+
+WARM_UPS.append(warm_up_coarse)

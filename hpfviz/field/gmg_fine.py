@@ -21,8 +21,8 @@ only has to be a good, fixed approximation of A^-1; its rounding at 1e-7 costs n
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Mapping, Sequence
-from typing import Any, NamedTuple, Protocol, TypeVar, overload
+from collections.abc import Callable, Hashable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, TypeVar, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -31,6 +31,9 @@ from ._jit import jit, jit_inline, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
 from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
 from .pcg import CGOps, cg_iterate
+
+if TYPE_CHECKING:
+    from .gmg_graph import GraphHierarchy
 
 S = TypeVar("S", bound=np.floating[Any])
 Conductances = Float32Array | ByteArray
@@ -51,11 +54,23 @@ class GridLevel(Protocol):
     def dg(self) -> FloatArray: ...
 
 
+class LastLevel(Protocol):
+    """What the packed levels call of a packed last level (:class:`hpfviz.field.gmg_last.PackedLast`)."""
+
+    B: FloatArray  # its right-hand side, which the finer level restricts into
+
+    def cycle(self, graph: GraphHierarchy, alpha: float, nu: int) -> FloatArray: ...
+
+
 class Hierarchy(Protocol):
     """What the packed levels read of the multigrid hierarchy (:class:`hpfviz.field.gmg.GMG`)."""
 
     nu: int
     alpha: float
+    graph: GraphHierarchy | None
+
+    @property
+    def last(self) -> LastLevel | None: ...  # the last grid level packed, over graph levels (gmg_last)
 
     @property
     def levels(self) -> Sequence[GridLevel]: ...
@@ -321,6 +336,10 @@ class PackedFine:
         if nxt is not None:  # packed to packed
             residual_restrict_packed(Z, B32, self.code, nxt.B)
             prolong_add_packed(Z, nxt.vcycle_packed(gmg, 1), self.D, gmg.alpha)
+        elif gmg.last is not None and len(gmg.levels) == 2:  # to the packed last level
+            assert gmg.graph is not None
+            residual_restrict_packed(Z, B32, self.code, gmg.last.B)
+            prolong_add_packed(Z, gmg.last.cycle(gmg.graph, gmg.alpha, gmg.nu), self.D, gmg.alpha)
         else:
             rc = gmg._buffer(("rc", 0), gmg.levels[1].shape)
             residual_restrict(Z, B32, self.code, rc)
@@ -365,7 +384,7 @@ def pcg_packed(
 # float32 otherwise.  ``np.float32(c)`` converts either exactly, so both give the same arithmetic.)
 
 @jit_inline
-def _row_g(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Array, bc: Float32Array,
+def _row_g(xc: AnyFloatArray, xm: AnyFloatArray, xd: AnyFloatArray, xu: AnyFloatArray, bc: AnyFloatArray,
            cl: Conductances, cr: Conductances, cdn: Conductances, cup: Conductances, dc: Float32Array,
            s: int) -> None:
     for k in range(1, xc.shape[0] - 1):
@@ -375,9 +394,10 @@ def _row_g(xc: Float32Array, xm: Float32Array, xd: Float32Array, xu: Float32Arra
 
 
 @jit
-def sweep_g(X: Float32Array, B: Float32Array, C: Conductances, D: Float32Array, first: int) -> None:
+def sweep_g(X: AnyFloatArray, B: AnyFloatArray, C: Conductances, D: Float32Array, first: int) -> None:
     """Red-black sweep of a packed coarse level; ``C (4, 2, ny+2, W+2)`` the left, right, lower,
-    upper conductances, ``D`` 1/diagonal (0 off the unknowns)."""
+    upper conductances, ``D`` 1/diagonal (0 off the unknowns); ``X``, ``B`` float32, or float64
+    on the packed last level (:mod:`hpfviz.field.gmg_last`)."""
     ny = X.shape[1] - 2
     for jj in range(ny + 1):
         for h in range(2):
@@ -486,7 +506,8 @@ class PackedLevel:
     def vcycle_packed(self, gmg: Hierarchy, k: int) -> Float32Array:
         """V-cycle from level ``k`` down for the right-hand side in ``self.B``; returns the packed
         correction (``self.X``, valid until the next call).  The transfers to a packed next level
-        stay packed; the last level gets and gives the natural form its solve reads."""
+        stay packed, to the last level too when it is packed (:mod:`hpfviz.field.gmg_last`); a
+        natural last level gets and gives the natural form its solve reads."""
         X = self.X
         if gmg.nu:
             sweep_g_from_zero(X, self.B, self.C, self.D, 0)
@@ -498,6 +519,10 @@ class PackedLevel:
         if nxt is not None:
             residual_restrict_g_packed(X, self.B, self.C, self.G, nxt.B)
             prolong_add_packed(X, nxt.vcycle_packed(gmg, k + 1), self.D, gmg.alpha)
+        elif gmg.last is not None and k + 2 == len(gmg.levels):  # to the packed last level
+            assert gmg.graph is not None
+            residual_restrict_g_packed(X, self.B, self.C, self.G, gmg.last.B)
+            prolong_add_packed(X, gmg.last.cycle(gmg.graph, gmg.alpha, gmg.nu), self.D, gmg.alpha)
         else:
             rc = gmg._buffer(("rc", k), gmg.levels[k + 1].shape)
             residual_restrict_g(X, self.B, self.C, self.G, rc)
@@ -507,11 +532,17 @@ class PackedLevel:
         return X
 
 
+WARM_UPS: list[Callable[[], None]] = []
+"""More kernels for :func:`warm_up_levels` to load, from the modules above this one
+(:mod:`hpfviz.field.gmg` adds its coarse side's)."""
+
+
 def warm_up_levels() -> None:
     """Load the packed coarse-level kernels that a small warm-up solve leaves out (a 4 x 4 level
     of each conductance type): the float32 ones (NAHPF hierarchies with an intermediate level)
     the transfers between two packed coarse levels (hierarchies of five levels and more) and the
-    natural entry of a packed level, below a natural fine level (NAHPF)."""
+    natural entry of a packed level, below a natural fine level (NAHPF); then those of
+    :data:`WARM_UPS`."""
     n = 4
     for cond in (1.0, 0.5):
         cx, cy = np.full((n, n + 1), cond), np.full((n + 1, n), cond)
@@ -528,6 +559,8 @@ def warm_up_levels() -> None:
         prolong_add_packed(pl.X, coarse, pl.D, 1.0)
     pack(np.zeros((n, n)), pl.B)
     unpack(pl.X, np.zeros((n + 2, n + 2))[1:-1, 1:-1])
+    for f in WARM_UPS:
+        f()
 
 
 class _Level(NamedTuple):

@@ -103,6 +103,51 @@ def _ldl_solve(perm: AnyIntArray, Lp: AnyIntArray, Li: AnyIntArray, Lx: FloatArr
 
 
 @jit
+def _ldl_solve_rows(perm: AnyIntArray, Rp: AnyIntArray, Rj: AnyIntArray, Rx: FloatArray, Lp: AnyIntArray,
+                    Li: AnyIntArray, Lx: FloatArray, dinv: FloatArray, b: FloatArray, x: FloatArray,
+                    y: FloatArray) -> None:
+    """:func:`_ldl_solve` with the forward solve by the rows of L (``Rp``, ``Rj``, ``Rx``: L's
+    strict lower part in CSR, columns ascending): each ``y[i]`` takes its subtractions in the
+    same order, in a register instead of through memory, so the result is the same to the bit."""
+    n = b.shape[0]
+    for i in range(n):
+        y[perm[i]] = b[i]
+    for i in range(n):
+        s = y[i]
+        for p in range(Rp[i], Rp[i + 1]):
+            s -= Rx[p] * y[Rj[p]]
+        y[i] = s
+    for j in range(n - 1, -1, -1):
+        s = y[j] * dinv[j]
+        for p in range(Lp[j], Lp[j + 1]):
+            s -= Lx[p] * y[Li[p]]
+        y[j] = s
+    for i in range(n):
+        x[i] = y[perm[i]]
+
+
+@jit
+def _rows_of(Lp: AnyIntArray, Li: AnyIntArray, Lx: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """CSR (columns ascending) of the CSC ``(Lp, Li, Lx)``."""
+    n = Lp.shape[0] - 1
+    Rp = np.zeros(n + 1, dtype=np.int64)
+    for p in range(Lp[n]):
+        Rp[Li[p] + 1] += 1
+    for i in range(n):
+        Rp[i + 1] += Rp[i]
+    fill = Rp[:n].copy()
+    Rj = np.empty(Lp[n], dtype=np.int64)
+    Rx = np.empty(Lp[n])
+    for j in range(n):
+        for p in range(Lp[j], Lp[j + 1]):
+            q = fill[Li[p]]
+            Rj[q] = j
+            Rx[q] = Lx[p]
+            fill[Li[p]] = q + 1
+    return Rp, Rj, Rx
+
+
+@jit
 def _vsolve(k: int, b: FloatArray, roff: AnyIntArray, indptr: AnyIntArray, indices: AnyIntArray, off: FloatArray,
             diag: FloatArray, invd: FloatArray, agg: AnyIntArray, inv: FloatArray, fac: Factor, X: FloatArray,
             B: FloatArray, R: FloatArray, ACC: FloatArray, RA: FloatArray, alpha: float, nu: int, gamma: int) -> None:
@@ -172,11 +217,36 @@ def ldl_factor(A: sp.spmatrix) -> Factor:
     lu = spd_lu(sp.csc_matrix(A))
     if not np.array_equal(lu.perm_r, lu.perm_c):  # symmetric mode keeps one permutation
         raise ValueError("SuperLU permuted rows and columns differently: not a symmetric positive definite matrix")
-    L = sp.csc_matrix(sp.tril(lu.L, k=-1))
-    L.sort_indices()
+    L = lu.L
+    Lp, Li, Lx = _strict_lower(L.indptr.astype(np.int64), L.indices.astype(np.int64), np.ascontiguousarray(L.data))
     d = lu.U.diagonal()
-    return (lu.perm_r.astype(np.int64), L.indptr.astype(np.int64), L.indices.astype(np.int64),
-            np.ascontiguousarray(L.data), np.ascontiguousarray(1.0 / d))
+    return lu.perm_r.astype(np.int64), Lp, Li, Lx, np.ascontiguousarray(1.0 / d)
+
+
+@jit
+def _strict_lower(indptr: IntArray, indices: IntArray, data: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """The strict lower part of a CSC matrix, each column's rows sorted (``sp.tril(L, -1)`` with
+    sorted indices), dropping zero entries as scipy's ``tril`` does."""
+    n = indptr.shape[0] - 1
+    Lp = np.zeros(n + 1, dtype=np.int64)
+    Li = np.empty(indices.shape[0], dtype=np.int64)
+    Lx = np.empty(indices.shape[0])
+    nnz = 0
+    for j in range(n):
+        start = nnz
+        for p in range(indptr[j], indptr[j + 1]):
+            i = indices[p]
+            if i > j and data[p] != 0.0:
+                q = nnz  # insertion by row
+                while q > start and Li[q - 1] > i:
+                    Li[q] = Li[q - 1]
+                    Lx[q] = Lx[q - 1]
+                    q -= 1
+                Li[q] = i
+                Lx[q] = data[p]
+                nnz += 1
+        Lp[j + 1] = nnz
+    return Lp, Li[:nnz].copy(), Lx[:nnz].copy()
 
 
 def ldl_solve_reference(factor: Factor, b: FloatArray) -> FloatArray:
@@ -236,7 +306,11 @@ class GraphLevel:
 class GraphHierarchy:
     """Graph levels from a first operator down to an exact solve (dense inverse or sparse LDL^T)."""
 
-    def __init__(self, A: sp.csr_matrix, pos: IntArray, alpha: float, nu: int) -> None:
+    def __init__(self, A: sp.csr_matrix, pos: IntArray, alpha: float, nu: int, keys: IntArray | None = None,
+                 hint: GraphHierarchy | None = None) -> None:
+        """``keys``: a key of each unknown of ``A`` (ascending; :func:`hpfviz.field.gmg_coarse.first_graph_level`);
+        with ``hint``, a previous hierarchy with keys, a single level factored by LDL^T takes
+        its elimination order (:mod:`hpfviz.field.gmg_ldl`) instead of asking SuperLU for one."""
         import scipy.linalg as sl
 
         self.levels = [GraphLevel(A, pos)]
@@ -258,7 +332,13 @@ class GraphHierarchy:
                                check_finite=False)
             self.inv = np.ascontiguousarray(0.5 * (inv + inv.T))
         elif last.n:
-            self.factor = ldl_factor(last.A)
+            self.factor = self._factor_by_hint(keys, hint) if len(self.levels) == 1 else None
+            if self.factor is None:
+                self.factor = ldl_factor(last.A)
+                self.fill = self.factor[2].size / last.n
+        self.keys = keys if len(self.levels) == 1 and self.factor is not None else None
+        # the factor's L by rows too, for the forward solve of a single level (gmg_last)
+        self.rows = _rows_of(*self.factor[1:4]) if len(self.levels) == 1 and self.factor is not None else None
         self.alpha = alpha
         self.nu = nu
         self.gamma = GAMMA
@@ -266,6 +346,27 @@ class GraphHierarchy:
         # the reference cycle's work arrays, per level: iterate, right-hand side, residual
         self._work = [(np.zeros(lv.n), np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
         self._acc = [(np.zeros(lv.n), np.zeros(lv.n)) for lv in self.levels]
+
+    fill = 0.0  # nonzeros of L per unknown of the last SuperLU order this factor's order descends from
+    chain = 0  # mapped orders since that SuperLU build (gmg_ldl.MAX_CHAIN)
+
+    def _factor_by_hint(self, keys: IntArray | None, hint: GraphHierarchy | None) -> Factor | None:
+        """The factor in ``hint``'s elimination order mapped onto these unknowns, while its fill
+        stays within ``FILL_SLACK`` of the SuperLU order it descends from; else None."""
+        from .gmg_ldl import FILL_SLACK, MAX_CHAIN, ldl_ordered, mapped_order
+
+        if keys is None or hint is None or hint.keys is None or hint.factor is None or hint.chain >= MAX_CHAIN:
+            return None
+        A = self.levels[0].A
+        try:
+            fac = ldl_ordered(A, mapped_order(A, keys, hint.keys, hint.factor[0]))
+        except ValueError:
+            return None
+        if fac[2].size > FILL_SLACK * hint.fill * A.shape[0]:
+            return None
+        self.fill = hint.fill
+        self.chain = hint.chain + 1
+        return fac
 
     def _flatten(self) -> None:
         """The levels in the flat form of :func:`_wcycle`, with its work arrays."""

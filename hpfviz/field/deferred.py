@@ -108,13 +108,15 @@ def remedied(raw: Field, cache: RemedyCache | None = None) -> Field:
     prob = raw.problem
     assert prob is not None, "the flatness remedy needs the field's problem"
     h = raw.grid.resolution
-    Fx, Fy = face_flux(raw.potential, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
-    Fx, Fy, levels = relative_faces(prob, raw.potential, Fx, Fy, method="auto", cache=cache)
-    if levels == 0:
+    Fx0, Fy0 = face_flux(raw.potential, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
+    Fx, Fy, levels = relative_faces(prob, raw.potential, Fx0, Fy0, method="auto", cache=cache)
+    # without a nested level the faces can still change: an exactly constant region gets its escape flow
+    if levels == 0 and np.array_equal(Fx, Fx0) and np.array_equal(Fy, Fy0):
         return raw
     faces, descent, min_descent, zero_descent = guidance_faces(prob, Fx, Fy, raw.start_cells, raw.goal_cells,
                                                                raw.goal)
-    stats = replace_stats(raw.stats, remedy="relative", remedy_levels=levels, flat_cells_after=zero_descent,
+    stats = replace_stats(raw.stats, remedy="relative" if levels > 0 else "none", remedy_levels=levels,
+                          flat_cells_after=zero_descent,
                           min_descent=min_descent)
     info = replace(raw.info, solve_s=raw.info.solve_s + time.perf_counter() - t0)
     kept = {k: v for k, v in raw._cache.items() if k == "terminal_solver"}

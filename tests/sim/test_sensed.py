@@ -324,3 +324,29 @@ def test_a_deferred_flatness_remedy_leaves_the_run_unchanged(monkeypatch, case):
     same = [k for k in a.metrics if k not in drop]
     assert [a.metrics[k] for k in same] == [b.metrics[k] for k in same]
     assert n_applied < a.metrics["replans"] // 2  # most remedies were never needed
+
+
+def test_a_late_remedy_of_an_exactly_flat_pocket_is_the_remedy_at_once():
+    """A re-plan's exactly constant pocket gets its escape flow without a nested level; applying a
+    deferred remedy must give it too (the faces of a ``flatness="relative"`` solve, bit for bit)."""
+    from hpfviz.field.deferred import defer
+    from hpfviz.field.engine import solve
+    from hpfviz.field.replan import plan_mask
+
+    sc = layout(11, 6)
+    r = simulate(sc, *KIN, duration=1.5)
+    grid, radius, goal = sc.grid(), sc.terminal_radius(), tuple(sc.goal)
+    escapes = 0
+    for t in r.history.replan_times:
+        mask = replay(r.history.belief_shape, r.history.diffs, until=t) == OCCUPIED
+        p = r.positions[int(np.searchsorted(r.t, t))]
+        start = (float(p[0]), float(p[1]))
+        m = plan_mask(mask, grid, start, goal, radius)
+        full = solve(m, grid, start, goal, terminal_radius=radius)
+        raw = solve(m, grid, start, goal, terminal_radius=radius, flatness="none")
+        late = defer(raw).apply()
+        np.testing.assert_array_equal(late.faces, full.faces)
+        np.testing.assert_array_equal(late.descent, full.descent)
+        assert late.stats == full.stats
+        escapes += full.stats.remedy_levels == 0 and not np.array_equal(full.faces, raw.faces)
+    assert escapes >= 1  # the case this test is about occurred

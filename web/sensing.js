@@ -151,7 +151,8 @@ export function createSensingView({ session, editor }) {
       const fresh = !focus || focus.id !== f.id;
       focus = f; box.hidden = false;
       if (fresh) follow = true;
-      slider.max = String(Math.max(0.01, f.t));
+      // the slider's last step must hold the run's end: a max off the 0.01 grid snaps the value below it
+      slider.max = String(Math.max(0.01, Math.ceil(f.t * 100 - 1e-6) / 100));
       if (follow) slider.value = slider.max;
       if (follow || fresh) fetchBelief();
     },

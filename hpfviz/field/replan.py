@@ -1,4 +1,4 @@
-"""Re-solving a field on a changed obstacle mask, from where the robot is (sensor-based planning).
+"""Re-solving a field on a changed obstacle mask as a robot learns its world or its world moves.
 
 A run that learns its world (a sensor's belief) or whose world moves hands every new mask to a
 :class:`Replanner`.  It
@@ -8,9 +8,14 @@ A run that learns its world (a sensor's belief) or whose world moves hands every
   so the goal cell stays the sink and the robot's cell is a source even when a margin reaches it;
 * refuses (returns None) when the robot's cells are cut off from the goal's
   (:func:`goal_reachable`): the caller ends the run as ``unreachable`` or waits;
-* solves with the robot's position as the start (V = 1 there, V = 0 at the goal: the field of
-  "from here to the goal"), warm-started from the previous field: its potential is the initial
-  guess of the multigrid-preconditioned CG (a discovered obstacle perturbs the solution locally).
+* solves with V = 1 at the source and V = 0 at the goal, warm-started from the previous field:
+  its potential is the initial guess of the multigrid-preconditioned CG.  The source is at the
+  robot (``source="robot"``, the default: the field of "from here to the goal"), or it stays at
+  the run's start (``source="start"``): then a changed mask perturbs the previous solution only
+  near the changed cells and CG starts closer to the new one (about two CG iterations fewer per
+  re-solve, docs/sensing.md); a source cut off from the goal moves to where the robot is.  The robot's own cell is cleared either way, so the robot is always in the
+  domain, and a harmonic field has no local minimum there: it descends to the goal from every
+  cell of the domain.
 
 What is reused: the previous potential (as ``x0``), the solve options, and the multigrid's solve
 below its grid levels (a sparse LU or Cholesky factor, or the graph levels), kept in a
@@ -103,14 +108,25 @@ class Replan:
     deferred: Deferred | None = None
 
 
+SOURCES = ("robot", "start")
+"""Where a re-plan puts the source (V = 1): ``robot`` at the robot, at every re-plan; ``start``
+where the first field had it (the run's start) while it stays joined to the goal; a change that
+cuts it off moves it to the robot's position of that re-plan, where it is kept in turn."""
+
+
 class Replanner:
     """Re-solves ``field`` (the run's current one) as the mask changes; see the module doc.
 
     ``options`` are passed to :func:`hpfviz.field.solve` (``bc``, ``regions``, ``tol``, ...);
     the terminal radius and the goal are the first field's; ``mask`` the mask ``field`` was
-    solved for, before its terminal cells were cleared (default ``field.blocked``)."""
+    solved for, before its terminal cells were cleared (default ``field.blocked``); ``source``
+    where the re-plans put the source (:data:`SOURCES`)."""
 
-    def __init__(self, field: Field, mask: BoolGrid | None = None, **options: Any):
+    def __init__(self, field: Field, mask: BoolGrid | None = None, source: str = "robot", **options: Any):
+        if source not in SOURCES:
+            raise UserError(f"source must be one of {', '.join(SOURCES)}, not {source!r}")
+        self.source = source
+        self._source = (float(field.start[0]), float(field.start[1]))
         self._field = field
         self._deferred: Deferred | None = None
         self.options = options
@@ -135,8 +151,9 @@ class Replanner:
         return not np.array_equal(np.asarray(blocked, dtype=bool), self._mask)
 
     def resolve(self, blocked: BoolGrid, start: tuple[float, float], defer_remedy: bool = False) -> Replan:
-        """The field on ``blocked`` from ``start`` [m] to the goal, warm-started from the current
-        field; ``Replan(None, ms)`` when the goal is cut off from ``start``.  ``defer_remedy``:
+        """The field on ``blocked`` to the goal for a robot at ``start`` [m], warm-started from the
+        current field, its source where :attr:`source` says; ``Replan(None, ms)`` when the goal is
+        cut off from ``start``.  ``defer_remedy``:
         the flatness remedy waits until :meth:`Deferred.apply` or :attr:`field` asks for it
         (:mod:`hpfviz.field.deferred`)."""
         t0 = time.perf_counter()
@@ -151,6 +168,15 @@ class Replanner:
         domain = _domain(~mask, self._goal_cells, self._goal_disk, terminal_cells(grid, start, self.radius))
         if domain is None:
             return Replan(None, 1e3 * (time.perf_counter() - t0))
+        robot = start
+        if self.source == "start" and self._source != robot:
+            # the source stays where it was while it is joined to the goal (the robot's cell stays
+            # cleared too, so the robot is in the domain); cut off, it moves to the robot
+            kept = _cleared(mask, self._goal_cells, grid, self._source)
+            joined = _domain(~kept, self._goal_cells, self._goal_disk, terminal_cells(grid, self._source, self.radius))
+            if joined is not None and bool((joined & terminal_cells(grid, robot, self.radius)).any()):
+                mask, domain, start = kept, joined, self._source
+        self._source = start
         old = self._field  # its potential is the warm start; a pending remedy of it is dropped
         options = {"bc": old.bc, "terminal_radius": self.radius, "regions": old.regions,
                    "hierarchy": self.hierarchy, "remedy_cache": self.remedy, **self.options}

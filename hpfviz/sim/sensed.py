@@ -310,14 +310,16 @@ def sensed_stepper(scenario: Any, controller: str | Controller[Any] = "nadf", pa
         mask = np.asarray(belief.blocked(), dtype=bool)
         cut_off = not goal_reachable(plan_mask(mask, grid, start, goal, radius), grid, start, goal, radius)
         field = _solve_on(scenario, grid, np.zeros_like(mask) if cut_off else mask, start, goal, radius)
-        replanner = Replanner(field, mask=mask)
+        # a static world keeps the source at the start (cheaper re-solves); a mover is steered
+        # around best from a source at the robot
+        replanner = Replanner(field, mask=mask, source="robot" if world.movers else "start")
     else:
         replan_hz = float(getattr(scenario.field, "replan_hz", 5.0))
         if replan_hz * step > 1.0 + 1e-9:
             raise UserError(f"field.replan_hz {replan_hz:g} exceeds the integration rate 1/dt = {1.0 / step:g} Hz")
         field = solve_field(scenario)
         static_mask = np.asarray(scenario.static_occupancy(), dtype=bool)
-        replanner = Replanner(field)
+        replanner = Replanner(field, source="robot")
     ctx = Context(scenario, ctrl, None, field, duration, dt, slip, x0)
     stepper = SensedStepper(ctx, world, scenario.static_collision_shapes(), replanner, lidar, belief, rng,
                             replan_hz, static_mask, inflate, cut_off, record_every, on_step)

@@ -129,3 +129,63 @@ def test_a_single_level_hierarchy_never_reuses_its_exact_solve():
         ref = reference_on(grid, blocked, start, goal, 0.05)
         dom = np.isfinite(ref)
         assert np.max(np.abs(r.field.potential[dom] - ref[dom])) <= 1e-7
+
+
+def kept_source_reference(mask: np.ndarray, robot: tuple[float, float], source: tuple[float, float],
+                          radius: float) -> np.ndarray:
+    """A direct solve of what a ``source="start"`` re-plan solves: the robot's and the source's
+    own cells cleared, V = 1 at the source."""
+    m = plan_mask(plan_mask(mask, GRID, robot, GOAL, radius), GRID, source, GOAL, radius)
+    return solve(m, GRID, source, GOAL, terminal_radius=radius, method="direct", flatness="none").potential
+
+
+def test_a_kept_source_re_solve_is_the_solve_from_the_start_and_takes_fewer_iterations():
+    seq = discoveries()
+    radius = 0.05
+    mask0, start0 = seq[0]
+    first = solve(plan_mask(mask0, GRID, start0, GOAL, radius), GRID, start0, GOAL, terminal_radius=radius)
+    kept = Replanner(first, mask=mask0, source="start", flatness="none")
+    moved = Replanner(first, mask=mask0, flatness="none")
+    its = {"start": 0, "robot": 0}
+    for mask, robot in seq[1:]:
+        r = kept.resolve(mask, robot)
+        assert r.field is not None and r.field.start == start0
+        assert r.field.info.residual <= 1e-10
+        ref = kept_source_reference(mask, robot, start0, radius)
+        dom = np.isfinite(ref)
+        assert np.array_equal(dom, np.isfinite(r.field.potential))
+        assert np.max(np.abs(r.field.potential[dom] - ref[dom])) <= 1e-7
+        its["start"] += r.field.info.iterations
+        m = moved.resolve(mask, robot)
+        assert m.field is not None and m.field.start == robot
+        its["robot"] += m.field.info.iterations
+    assert its["start"] < its["robot"], its
+
+
+def test_a_kept_source_cut_off_from_the_goal_moves_to_the_robot_and_is_kept_there():
+    radius = 0.05
+    start, robot = (1.05, 7.05), (7.05, 7.05)
+    blocked = np.zeros((N, N), dtype=bool)
+    first = solve(blocked, GRID, start, GOAL, terminal_radius=radius)
+    rp = Replanner(first, mask=blocked, source="start", flatness="none")
+    r = rp.resolve(blocked, robot)
+    assert r.field is not None and r.field.start == start
+    walled = blocked.copy()
+    walled[:, 40] = True  # a wall between the start (column 10) and the robot (column 70)
+    r = rp.resolve(walled, robot)
+    assert r.field is not None and r.field.start == robot
+    ref = reference(walled, robot, radius)
+    dom = np.isfinite(ref)
+    assert np.max(np.abs(r.field.potential[dom] - ref[dom])) <= 1e-7
+    again = walled.copy()
+    again[0, 0] = True
+    r = rp.resolve(again, (7.55, 7.05))
+    assert r.field is not None and r.field.start == robot  # kept where it moved to, not following the robot
+
+
+def test_an_unknown_source_policy_is_refused():
+    from hpfviz.errors import UserError
+
+    first = solve(np.zeros((N, N), dtype=bool), GRID, (1.05, 1.05), GOAL, terminal_radius=0.05)
+    with pytest.raises(UserError, match="source must be one of robot, start"):
+        Replanner(first, source="goal")

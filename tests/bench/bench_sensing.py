@@ -4,8 +4,8 @@
 
 1. **Re-solve after a sensor update** at n x n: a kinematic robot with a 3 m, 180-ray lidar at
    10 Hz drives the paper room (docs/reference-room.md, 10 m at n cells, inflate 1.5 cells); every
-   re-solve of the run (a changed belief mask, warm-started from the previous field, from the
-   robot's position: hpfviz.field.replan) is timed.  Then the run's masks are replayed through
+   re-solve of the run (a changed belief mask, warm-started from the previous field, its source
+   kept at the start: hpfviz.field.replan) is timed.  Then the run's masks are replayed through
    the default re-planner (warm start + the coarse solve reused), one that rebuilds its hierarchy
    every time, and cold solves (no warm start, no reuse) of every fourth mask, interleaved in the
    same process; wall and CPU medians.  Target: median <= 15 ms at 256^2.

@@ -13,57 +13,54 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from ._types import BoolArray, FloatArray, PointLike
 from .sampling import NO_KINK, _push_cell, _terminal_faces
+
+
+@jit_inline
+def _flux_x(V: FloatArray, domain: BoolArray, cx: FloatArray, mh: float, j: int, i: int) -> float:
+    """``Fx[j, i]`` of :func:`_interior_fluxes` (the same operations: the same value)."""
+    if i == 0 or i == V.shape[1]:
+        return 0.0 / mh
+    a = V[j, i] if domain[j, i] else 0.0
+    b = V[j, i - 1] if domain[j, i - 1] else 0.0
+    f: float = cx[j, i] * (a - b) / mh
+    return f
+
+
+@jit_inline
+def _flux_y(V: FloatArray, domain: BoolArray, cy: FloatArray, mh: float, j: int, i: int) -> float:
+    """``Fy[j, i]`` of :func:`_interior_fluxes`."""
+    if j == 0 or j == V.shape[0]:
+        return 0.0 / mh
+    a = V[j, i] if domain[j, i] else 0.0
+    b = V[j - 1, i] if domain[j - 1, i] else 0.0
+    f: float = cy[j, i] * (a - b) / mh
+    return f
 
 
 @jit
 def _fill_push_potential(V: FloatArray, domain: BoolArray, cx: FloatArray, cy: FloatArray, mh: float,
                          rt: FloatArray) -> None:
-    """:func:`~hpfviz.field.sampling._fill_push` of the Neumann face fluxes of ``V`` (``mh`` = -h):
-    each domain cell's four fluxes by the operations of
-    :func:`~hpfviz.field.sampling._interior_fluxes` (a neighbour off the domain counts as 0, the
-    world's outer faces are ``0 / mh``); row j's domain cells, then row j-1's cells off the domain,
-    whose push-out reads their neighbours' values in rows j-2..j, all written by then."""
+    """:func:`_fill_push` of the Neumann face fluxes of ``V`` (``mh`` = -h), computed per cell:
+    row j's domain cells, then row j-1's cells off the domain, whose push-out reads the values of
+    their neighbours in rows j-2..j, all written by then (the same numbers as the fluxes)."""
     ny, nx = domain.shape
     for j in range(ny + 1):
         if j < ny:
             for i in range(nx):
-                rt[j, i, 4] = NO_KINK
-                rt[j, i, 5] = NO_KINK
-                if not domain[j, i]:
-                    continue
-                v = V[j, i]
-                if i == 0:
-                    w = 0.0 / mh
-                else:
-                    b = V[j, i - 1] if domain[j, i - 1] else 0.0
-                    w = cx[j, i] * (v - b) / mh
-                if i == nx - 1:
-                    e = 0.0 / mh
-                else:
-                    b = V[j, i + 1] if domain[j, i + 1] else 0.0
-                    e = cx[j, i + 1] * (b - v) / mh
-                if j == 0:
-                    s = 0.0 / mh
-                else:
-                    b = V[j - 1, i] if domain[j - 1, i] else 0.0
-                    s = cy[j, i] * (v - b) / mh
-                if j == ny - 1:
-                    n = 0.0 / mh
-                else:
-                    b = V[j + 1, i] if domain[j + 1, i] else 0.0
-                    n = cy[j + 1, i] * (b - v) / mh
-                rt[j, i, 0] = w
-                rt[j, i, 1] = e
-                rt[j, i, 2] = s
-                rt[j, i, 3] = n
+                if domain[j, i]:
+                    rt[j, i, 0] = _flux_x(V, domain, cx, mh, j, i)
+                    rt[j, i, 1] = _flux_x(V, domain, cx, mh, j, i + 1)
+                    rt[j, i, 2] = _flux_y(V, domain, cy, mh, j, i)
+                    rt[j, i, 3] = _flux_y(V, domain, cy, mh, j + 1, i)
+                rt[j, i, 4] = rt[j, i, 5] = NO_KINK
         if j >= 1:
-            r0 = rt[:, :, 0]  # no fluxes read
             for i in range(nx):
                 if not domain[j - 1, i]:
-                    _push_cell(domain, rt, r0, r0, False, j - 1, i)
+                    _push_cell(domain, rt, rt[:, :, 0], rt[:, :, 0], False, j - 1, i)  # no fluxes read
+
 
 
 def potential_faces(

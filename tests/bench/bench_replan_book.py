@@ -81,7 +81,6 @@ class Timers:
 PIECES = {  # module (under the package) -> functions the re-plan calls, in call order
     "field.replan": ["plan_mask", "goal_reachable", "_cleared", "_domain", "defer"],
     "field.engine": ["build_problem", "solve_problem", "face_flux", "flux_stats", "guidance_faces", "build_faces",
-                     "potential_faces",
                      "LazyStats"],
     "field.linear": ["solve_gmg_problem"],
 }

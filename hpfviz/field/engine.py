@@ -23,7 +23,6 @@ from ._jit import jit
 from ._types import BoolArray, FloatArray, PointLike, Progress
 from .analytic import RoadField, field_for
 from .flatness import RemedyCache, relative_faces
-from .fused import potential_faces
 from .gmg import GMG, HierarchyCache, Level, pcg
 from .gmg_fine import warm_up_levels
 from .grid import Grid
@@ -374,15 +373,12 @@ def _solve(
                                 progress=progress, hierarchy=hierarchy)
     if flatness not in ("relative", "none"):
         raise UserError(f"flatness must be 'relative' or 'none', not {flatness!r}")
+    Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
     levels = 0
+    if flatness == "relative":  # a no-op when every cell is resolved
+        Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="auto", cache=remedy_cache)
     # the V = 1 source cells get a launch vector (a Dirichlet start is not held: no source)
-    if flatness == "none" and not prob.wall_c:  # the faces of the raw Neumann fluxes, in one pass
-        faces = potential_faces(V, prob.domain, prob.cx, prob.cy, h, s_cells & prob.fixed, g_cells, goal)
-    else:
-        Fx, Fy = face_flux(V, prob.domain, prob.cx, prob.cy, h, prob.wall_c, prob.wall_value)
-        if flatness == "relative":  # a no-op when every cell is resolved
-            Fx, Fy, levels = relative_faces(prob, V, Fx, Fy, method="auto", cache=remedy_cache)
-        faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
+    faces = build_faces(Fx, Fy, prob.domain, s_cells & prob.fixed, g_cells, goal, h)
     free_cells = int(np.count_nonzero(prob.domain))
     # a re-plan reads neither the raw-gradient statistics nor the descent: both wait until read
     stats = LazyStats(

@@ -196,23 +196,15 @@ def build_faces(
     """The per-cell face values ``(ny, nx, 6)`` of the module doc from the face fluxes ``Fx``,
     ``Fy`` (:func:`face_flux`), the ``domain`` (ny, nx), the V = 1 ``source_cells`` (the held
     start cells; none for Dirichlet) and ``goal_cells`` (V = 0), the goal point (x, y) [m]."""
+    from scipy import ndimage
+
     domain = np.ascontiguousarray(domain, dtype=np.bool_)
     ny, nx = domain.shape
     rt = np.empty((ny, nx, 6))
     # the cells off the domain are pushed out toward their free neighbours; the neighbours are
-    # final here but for the terminal cells, whose own values set the magnitude next to them:
+    # final here but for the terminal cells below, whose own values set the magnitude next to them:
     # around those (their bounding boxes grown by one cell) the push-out is done again after them
     _fill_push(np.ascontiguousarray(Fx, dtype=float), np.ascontiguousarray(Fy, dtype=float), domain, rt)
-    return _terminal_faces(rt, domain, source_cells, goal_cells, goal, h)
-
-
-def _terminal_faces(rt: FloatArray, domain: BoolArray, source_cells: BoolArray, goal_cells: BoolArray,
-                    goal: PointLike, h: float) -> FloatArray:
-    """The goal and source cells' own values in ``rt`` (filled by :func:`_fill_push`: a domain
-    cell's four values are its face fluxes) and the push-out around them, in place; returns ``rt``."""
-    from scipy import ndimage
-
-    ny, nx = domain.shape
     boxes: list[tuple[int, int, int, int]] = []
 
     # ---- goal cells: inflow on open faces, the mean inflow toward the goal elsewhere
@@ -225,10 +217,9 @@ def _terminal_faces(rt: FloatArray, domain: BoolArray, source_cells: BoolArray, 
         def rest(j: int, i: int) -> bool:  # a domain cell that is not a goal cell
             return 0 <= j < ny and 0 <= i < nx and domain[j, i] and not goal_cells[j, i]
 
-        # a goal cell's values are still its face fluxes: west, east, south, north
         inflow = [abs(v) for j, i in zip(iy.tolist(), ix.tolist(), strict=True)
-                  for v, ok in ((rt[j, i, 0], rest(j, i - 1)), (rt[j, i, 1], rest(j, i + 1)),
-                                (rt[j, i, 2], rest(j - 1, i)), (rt[j, i, 3], rest(j + 1, i))) if ok]
+                  for v, ok in ((Fx[j, i], rest(j, i - 1)), (Fx[j, i + 1], rest(j, i + 1)),
+                                (Fy[j, i], rest(j - 1, i)), (Fy[j + 1, i], rest(j + 1, i))) if ok]
         f_in = float(np.mean(inflow)) if inflow else 0.0
         for j, i in zip(iy.tolist(), ix.tolist(), strict=True):
             faces = (

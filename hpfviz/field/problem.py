@@ -120,18 +120,39 @@ def interior_faces(domain: BoolArray) -> tuple[BoolArray, BoolArray]:
 def _stencil_kernel(domain: BoolArray, fixed: BoolArray, values: FloatArray, cx: FloatArray, cy: FloatArray,
                     wall_c: float, wall_value: float, u: BoolArray, cxu: FloatArray, cyu: FloatArray, dg: FloatArray,
                     rhs: FloatArray) -> None:
-    """One pass for :meth:`Problem.stencil` (the array expression took ~0.1 s at 1024^2)."""
+    """:meth:`Problem.stencil` in compiled passes that write every entry of the outputs (they may
+    start uninitialised): the unknowns, the faces between two of them and zeros, each in a
+    branch-free loop; then ``dg``/``rhs`` of the unknown cells next to a wall or a fixed cell,
+    their faces summed in the order west, east, south, north (a cell whose four neighbours are
+    unknowns has no such face: 0)."""
     ny, nx = domain.shape
     for j in range(ny):
         for i in range(nx):
-            u[j, i] = domain[j, i] and not fixed[j, i]
+            u[j, i] = domain[j, i] & ~fixed[j, i]
+    for j in range(ny):
+        cxu[j, 0] = 0.0
+        cxu[j, nx] = 0.0
+        for i in range(1, nx):
+            cxu[j, i] = cx[j, i] if u[j, i] & u[j, i - 1] else 0.0
+    for i in range(nx):
+        cyu[0, i] = 0.0
+        cyu[ny, i] = 0.0
+    for j in range(1, ny):
+        for i in range(nx):
+            cyu[j, i] = cy[j, i] if u[j, i] & u[j - 1, i] else 0.0
+    for j in range(ny):
+        for i in range(nx):
+            dg[j, i] = 0.0
+            rhs[j, i] = 0.0
     for j in range(ny):
         for i in range(nx):
             if not u[j, i]:
                 continue
+            if 0 < i < nx - 1 and 0 < j < ny - 1 and u[j, i - 1] and u[j, i + 1] and u[j - 1, i] and u[j + 1, i]:
+                continue
             d = 0.0
             r = 0.0
-            # the four faces: (neighbour j, neighbour i, conductance, face array, face index)
+            # the four faces: (neighbour j, neighbour i, whether it lies in the grid, conductance)
             for f in range(4):
                 if f == 0:
                     jn, i_n, inside, c = j, i - 1, i > 0, cx[j, i]
@@ -149,15 +170,6 @@ def _stencil_kernel(domain: BoolArray, fixed: BoolArray, values: FloatArray, cx:
                     r += c * values[jn, i_n]
             dg[j, i] = d
             rhs[j, i] = r
-    # faces between two unknowns
-    for j in range(ny):
-        for i in range(1, nx):
-            if u[j, i] and u[j, i - 1]:
-                cxu[j, i] = cx[j, i]
-    for j in range(1, ny):
-        for i in range(nx):
-            if u[j, i] and u[j - 1, i]:
-                cyu[j, i] = cy[j, i]
 
 
 def stencil_matrix(u: BoolArray, cx: FloatArray, cy: FloatArray, diag: FloatArray) -> tuple[sp.csr_matrix, IntArray]:
@@ -214,8 +226,8 @@ class Problem:
         ``(A v)_i = (dg_i + sum_f c_f) v_i - sum_f c_f v_nb(f)`` and ``A v = rhs``."""
         ny, nx = self.domain.shape
         u = np.empty((ny, nx), dtype=bool)
-        cxu, cyu = np.zeros((ny, nx + 1)), np.zeros((ny + 1, nx))
-        dg, rhs = np.zeros((ny, nx)), np.zeros((ny, nx))
+        cxu, cyu = np.empty((ny, nx + 1)), np.empty((ny + 1, nx))
+        dg, rhs = np.empty((ny, nx)), np.empty((ny, nx))
         _stencil_kernel(np.ascontiguousarray(self.domain), np.ascontiguousarray(self.fixed),
                         np.ascontiguousarray(self.values, dtype=float), np.ascontiguousarray(self.cx, dtype=float),
                         np.ascontiguousarray(self.cy, dtype=float), float(self.wall_c), float(self.wall_value),

@@ -81,3 +81,54 @@ def test_stencil_is_the_matrix(bc, seed):
     # conductances only between two unknowns
     u = st[0]
     assert not st[1][:, 1:-1][~(u[:, 1:] & u[:, :-1])].any() and not st[1][:, [0, -1]].any()
+
+
+def stencil_by_definition(prob):
+    """:meth:`Problem.stencil` in plain Python: every entry, the sums of ``dg``/``rhs`` in the order
+    west, east, south, north (the same roundings as the compiled pass)."""
+    ny, nx = prob.domain.shape
+    u = prob.domain & ~prob.fixed
+    cxu, cyu, dg, rhs = np.zeros((ny, nx + 1)), np.zeros((ny + 1, nx)), np.zeros((ny, nx)), np.zeros((ny, nx))
+    for j in range(ny):
+        for i in range(nx):
+            if i > 0 and u[j, i] and u[j, i - 1]:
+                cxu[j, i] = prob.cx[j, i]
+            if j > 0 and u[j, i] and u[j - 1, i]:
+                cyu[j, i] = prob.cy[j, i]
+            if not u[j, i]:
+                continue
+            d = r = 0.0
+            for jn, i_n, c in ((j, i - 1, prob.cx[j, i]), (j, i + 1, prob.cx[j, i + 1]),
+                               (j - 1, i, prob.cy[j, i]), (j + 1, i, prob.cy[j + 1, i])):
+                if not (0 <= jn < ny and 0 <= i_n < nx) or not prob.domain[jn, i_n]:
+                    d += prob.wall_c
+                    r += prob.wall_c * prob.wall_value
+                elif prob.fixed[jn, i_n]:
+                    d += c
+                    r += c * prob.values[jn, i_n]
+            dg[j, i], rhs[j, i] = d, r
+    return u, cxu, cyu, dg, rhs
+
+
+@pytest.mark.parametrize("bc", ["neumann", "dirichlet"])
+@pytest.mark.parametrize("seed", range(12))
+def test_the_compiled_stencil_equals_its_definition_bit_for_bit(bc, seed):
+    rng = np.random.default_rng(100 + seed)
+    ny, nx = (int(k) for k in rng.integers(1, 25, 2))
+    domain = rng.random((ny, nx)) < 0.8
+    fixed = domain & (rng.random((ny, nx)) < 0.15)
+    values = np.where(fixed, rng.random((ny, nx)), 0.0)
+    fx, fy = interior_faces(domain)
+    prob = Problem(grid=None, domain=domain, fixed=fixed, values=values, cx=fx * rng.uniform(0.2, 2.0, fx.shape),
+                   cy=fy * rng.uniform(0.2, 2.0, fy.shape), wall_c=1.0 if bc == "dirichlet" else 0.0,
+                   wall_value=float(rng.uniform(0.5, 1.5)))
+    for _ in range(2):  # the second call gets freed memory full of NaN for its outputs (when reused)
+        got = prob.stencil()
+        for g, w in zip(got, stencil_by_definition(prob), strict=True):
+            assert g.dtype == w.dtype and g.shape == w.shape
+            np.testing.assert_array_equal(np.ascontiguousarray(g).view(np.uint8),
+                                          np.ascontiguousarray(w).view(np.uint8))
+        shapes = [a.shape for a in got]
+        del got, g
+        garbage = [np.full(s, np.nan) for s in shapes]
+        del garbage

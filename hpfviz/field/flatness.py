@@ -171,45 +171,8 @@ def unresolved_cells(
 ) -> BoolArray:
     """The cells a level re-solves (bool (ny, nx)): cells of ``region``, not ``fixed``, whose face
     differences all lie below ``THETA * scale`` (:func:`resolved_cells`)."""
-    out = np.empty(region.shape, dtype=bool)
-    _unresolved_kernel(np.ascontiguousarray(W, dtype=float), np.ascontiguousarray(region, dtype=np.bool_),
-                       np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float), float(wall_c),
-                       float(wall_value), THETA * scale, np.ascontiguousarray(fixed, dtype=np.bool_), out)
+    out: BoolArray = region & ~resolved_cells(W, region, cx, cy, wall_c, wall_value, scale) & ~fixed
     return out
-
-
-@jit
-def _unresolved_kernel(W: FloatArray, region: BoolArray, cx: FloatArray, cy: FloatArray, wall_c: float,
-                       wall_value: float, threshold: float, fixed: BoolArray, out: BoolArray) -> None:
-    """``out = region & ~ok & ~fixed`` with ``ok`` of :func:`_resolved_kernel` (its test, cell by
-    cell), every entry written in one pass."""
-    ny, nx = region.shape
-    for j in range(ny):
-        for i in range(nx):
-            if not region[j, i] or fixed[j, i]:
-                out[j, i] = False
-                continue
-            v = W[j, i]
-            s = 0.0
-            for f in range(4):
-                if f == 0:
-                    jn, i_n, inside, c = j, i - 1, i > 0, cx[j, i]
-                elif f == 1:
-                    jn, i_n, inside, c = j, i + 1, i < nx - 1, cx[j, i + 1]
-                elif f == 2:
-                    jn, i_n, inside, c = j - 1, i, j > 0, cy[j, i]
-                else:
-                    jn, i_n, inside, c = j + 1, i, j < ny - 1, cy[j + 1, i]
-                if inside and region[jn, i_n]:
-                    d = abs(c * (v - W[jn, i_n]))
-                elif wall_c != 0.0:
-                    d = abs(wall_c * (wall_value - v))
-                elif inside:
-                    d = abs(c * v)
-                else:
-                    d = 0.0
-                s = max(s, d)
-            out[j, i] = not s >= threshold
 
 
 @jit

@@ -38,6 +38,7 @@ from .sampling import (
     descent_min,
     face_flux,
     rest_point,
+    rest_point_at_goal,
     sample_faces,
 )
 from .solvers import SolveInfo, one_blas_thread
@@ -107,7 +108,11 @@ class Field:
         or within a quarter cell of it inside its cell when it lies near a cell face."""
         eq: tuple[float, float] | None = self._cache.get("equilibrium")
         if eq is None:
-            eq = self._cache["equilibrium"] = rest_point(self.faces, self.grid.resolution, self.goal)
+            if self._cache.get("goal_kink_faces") is self.faces:  # built here: a kink only at the goal point
+                eq = rest_point_at_goal(self.faces, self.grid.resolution, self.goal)
+            else:
+                eq = rest_point(self.faces, self.grid.resolution, self.goal)
+            self._cache["equilibrium"] = eq
         return eq
 
     def potential_at(self, points: npt.ArrayLike, t: float | None = None) -> FloatArray:
@@ -393,7 +398,8 @@ def _solve(
         blocked=blocked, free=prob.domain.copy(), potential=V, descent=PENDING, faces=faces, info=info, stats=stats,
         start_cells=s_cells, goal_cells=g_cells, terminal_radius=r, regions=region_set, goal_point=bool(goal_point),
         problem=prob,
-        _cache={} if info.terminal_solver is None else {"terminal_solver": info.terminal_solver},
+        _cache={"goal_kink_faces": faces} if info.terminal_solver is None else
+        {"goal_kink_faces": faces, "terminal_solver": info.terminal_solver},
     )
 
 

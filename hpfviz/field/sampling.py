@@ -62,6 +62,20 @@ def rest_point(rt: FloatArray, h: float, goal: PointLike) -> tuple[float, float]
     return float((i + rt[j, i, 4]) * h), float((j + rt[j, i, 5]) * h)
 
 
+def rest_point_at_goal(rt: FloatArray, h: float, goal: PointLike) -> tuple[float, float]:
+    """:func:`rest_point` of faces whose one kink, if any, lies in a cell holding the goal point
+    (the faces :func:`build_faces` builds): only those (at most four) cells are read."""
+    ny, nx = rt.shape[0], rt.shape[1]
+    gx, gy = float(goal[0]), float(goal[1])
+    for ey in (1e-9, -1e-9):  # the cells build_faces picks the kink's from
+        for ex in (1e-9, -1e-9):
+            j = min(max(int(np.floor(gy / h + ey)), 0), ny - 1)
+            i = min(max(int(np.floor(gx / h + ex)), 0), nx - 1)
+            if rt[j, i, 4] >= 0.0:
+                return float((i + rt[j, i, 4]) * h), float((j + rt[j, i, 5]) * h)
+    return gx, gy
+
+
 @jit
 def _first_kink(rt: FloatArray) -> int:
     """Row-major number ``j nx + i`` of the first cell whose ``zx`` is not :data:`NO_KINK` (>= 0), else -1."""

@@ -278,9 +278,12 @@ def build_faces(
         sy, sx = cells_of(src)  # a few cells: work in their bounding box
         oy, ox = int(sy.min()), int(sx.min())
         boxes.append((oy, int(sy.max()), ox, int(sx.max())))
-        labels, n = ndimage.label(src[oy : sy.max() + 1, ox : sx.max() + 1])
-        for k in range(1, n + 1):
-            cells = np.argwhere(labels == k) + (oy, ox)
+        if (int(sy.max()) - oy + 1) * (int(sx.max()) - ox + 1) == sy.size:  # a full box: one component
+            groups = [np.column_stack([sy, sx])]  # row-major, as the labelled cells are
+        else:
+            labels, n = ndimage.label(src[oy : sy.max() + 1, ox : sx.max() + 1])
+            groups = [np.argwhere(labels == k) + (oy, ox) for k in range(1, n + 1)]
+        for cells in groups:
             c = rt[cells[:, 0], cells[:, 1]]
             d = np.array([0.5 * (c[:, 0] + c[:, 1]).mean(), 0.5 * (c[:, 2] + c[:, 3]).mean()])
             # the steepest outgoing face: the largest outflow west / south / east / north
@@ -305,30 +308,14 @@ def build_faces(
     return rt
 
 
-@jit
-def _cells(m: BoolArray, iy: IntArray, ix: IntArray) -> int:
-    """The cells of ``m`` in row-major order into ``iy``, ``ix`` (long enough); returns their number."""
-    n = 0
-    for j in range(m.shape[0]):
-        for i in range(m.shape[1]):
-            if m[j, i]:
-                if n < iy.size:
-                    iy[n] = j
-                    ix[n] = i
-                n += 1
-    return n
-
-
 def cells_of(m: BoolArray, room: int = 64) -> tuple[IntArray, IntArray]:
-    """``np.nonzero(m)`` of a 2-D bool mask ``m`` with few cells (a terminal set), by one compiled
-    scan (a second one when it holds more than ``room``)."""
+    """``np.nonzero(m)`` of a 2-D bool mask ``m`` (int64, row-major), from the flat indices of its
+    set cells (``np.nonzero`` of a 2-D mask costs several times more).  ``room`` is accepted and
+    ignored."""
     m = np.ascontiguousarray(m, dtype=np.bool_)
-    iy, ix = np.empty(room, dtype=np.int64), np.empty(room, dtype=np.int64)
-    n = _cells(m, iy, ix)
-    if n > room:
-        iy, ix = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        _cells(m, iy, ix)
-    return iy[:n], ix[:n]
+    k = np.flatnonzero(m).astype(np.int64, copy=False)
+    nx = max(m.shape[1], 1)
+    return k // nx, k % nx
 
 
 @jit_inline

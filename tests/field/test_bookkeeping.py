@@ -224,6 +224,7 @@ def test_cells_of_a_mask_equal_nonzero():
         got = cells_of(m)
         want = np.nonzero(m)
         for a, b in zip(got, want, strict=True):
+            assert a.dtype == np.int64
             np.testing.assert_array_equal(a, b)
 
 

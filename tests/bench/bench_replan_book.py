@@ -83,6 +83,8 @@ PIECES = {  # module (under the package) -> functions the re-plan calls, in call
     "field.engine": ["build_problem", "solve_problem", "face_flux", "flux_stats", "guidance_faces", "build_faces",
                      "LazyStats"],
     "field.linear": ["solve_gmg_problem"],
+    "field.problem": ["_stencil_kernel"],  # inside solve_gmg_problem (Problem.stencil)
+    "field.sampling": ["cells_of"],  # inside build_faces
 }
 
 

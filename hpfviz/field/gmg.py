@@ -39,9 +39,10 @@ import scipy.sparse as sp
 from ._jit import jit, jit_inline
 from ._types import BoolArray, Float32Array, FloatArray, IntArray, Progress
 from .gmg_coarse import first_graph_level
-from .gmg_fine import WARM_UPS, PackedFine, PackedLevel, pack, pcg_packed, unpack
+from .gmg_fine import WARM_UPS, PackedFine, PackedLevel, pack, pcg_packed, pcg_packed_raw, unpack
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
 from .gmg_last import PackedLast
+from .gmg_setup import assemble_packed
 from .pcg import CGOps, cg_iterate
 from .solvers import SolveExtra
 
@@ -322,7 +323,7 @@ class GMG:
         # the fine level in packed float32 byte-code form when its stencil allows (eq. 1 problems)
         self.fine: PackedFine | None = None
         if packed and len(self.levels) > 1:
-            self.fine = PackedFine.build(fine.m, fine.cx, fine.cy, fine.dg)
+            self.fine = PackedFine.build(fine.m, fine.cx, fine.cy, fine.dg, reuse=self._take_fine(reuse))
         # intermediate grid levels packed too (vectorised sweeps; the last keeps the natural form
         # its exact / graph solve reads)
         self.packed_levels: dict[int, PackedLevel] = {}
@@ -333,8 +334,24 @@ class GMG:
         self.last = None
         if packed and packed_last and self.graph is not None and self.agg2d is not None and len(self.levels) > 1:
             lv = self.levels[-1]
-            self.last = PackedLast.build(lv, lv.diag, lv.invd32, self.agg2d,
-                                         reuse=reuse.last if self.reused_coarse and reuse is not None else None)
+            self.last = PackedLast.build(lv, self.agg2d, reuse=self._take_last(reuse))
+
+    @staticmethod
+    def _take_fine(old: GMG | None) -> PackedFine | None:
+        """``old``'s packed fine level, whose arrays a new one takes over; ``old`` goes on with
+        its natural fine level (the same operator and V-cycle, in the slower layout)."""
+        if old is None or old.fine is None:
+            return None
+        fine, old.fine = old.fine, None
+        return fine
+
+    @staticmethod
+    def _take_last(old: GMG | None) -> PackedLast | None:
+        """``old``'s packed last level (as :meth:`_take_fine`: ``old`` keeps its natural one)."""
+        if old is None or old.last is None:
+            return None
+        last, old.last = old.last, None
+        return last
 
     def _coarse_setup(self, max_lu: int, hint: GraphHierarchy | None = None) -> None:
         """Below the last grid level: a dense Cholesky solve when it is small, a sparse LU up to
@@ -461,14 +478,15 @@ def pcg(
     gmg: GMG, b: FloatArray, x0: FloatArray | None, tol: float, maxiter: int = 500, progress: Progress | None = None
 ) -> tuple[FloatArray, int, float]:
     """Preconditioned CG on the fine stencil; returns ``(x (ny, nx), iterations, relative
-    residual)``.  The vector updates are fused compiled loops (one pass each)."""
+    residual)``.  ``x0`` the initial guess (off the mask ignored, non-finite values as
+    ``np.nan_to_num`` has them).  The vector updates are fused compiled loops (one pass each)."""
     if gmg.fine is not None:
         return pcg_packed(gmg, gmg.fine, b, x0, tol, maxiter=maxiter, progress=progress)
     m = gmg.levels[0].m
     b = np.ascontiguousarray(np.where(m, b, 0.0))
     xp = np.zeros((b.shape[0] + 2, b.shape[1] + 2))
     if x0 is not None:
-        xp[1:-1, 1:-1] = np.where(m, x0, 0.0)
+        xp[1:-1, 1:-1] = np.nan_to_num(np.where(m, x0, 0.0))
     nb = float(np.sqrt(np.vdot(b, b))) or 1.0
     r = b - gmg.apply(xp)
 
@@ -537,13 +555,17 @@ def solve_gmg_problem(
     gm = GMG(Level(u, cx, cy, dg), reuse=None if cache is None else cache.take(),
              hint=None if cache is None else cache.hint)
     setup = time.perf_counter() - t0
-    x0 = None if x0_grid is None else np.nan_to_num(np.where(u, x0_grid, 0.0))
-    x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, maxiter=maxiter, progress=progress)
+    V = np.empty(u.shape)
+    domain, fixed = np.ascontiguousarray(prob.domain), np.ascontiguousarray(prob.fixed)
+    values = np.ascontiguousarray(prob.values, dtype=float)
+    if gm.fine is not None:  # assembled from the packed solution, no natural copy
+        X, it, res = pcg_packed_raw(gm, gm.fine, rhs, x0_grid, tol, maxiter=maxiter, progress=progress)
+        assemble_packed(X, domain, fixed, values, V)
+    else:
+        x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0_grid, tol, maxiter=maxiter, progress=progress)
+        _assemble(x, domain, fixed, values, V)
     if cache is not None:
         cache.record(gm, it)
-    V = np.empty(u.shape)
-    _assemble(x, np.ascontiguousarray(prob.domain), np.ascontiguousarray(prob.fixed),
-              np.ascontiguousarray(prob.values, dtype=float), V)
     return V, SolveExtra(iterations=it, setup_s=setup, residual=res, levels=len(gm.levels),
                          reused=gm.reused_coarse)
 

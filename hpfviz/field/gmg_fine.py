@@ -30,6 +30,7 @@ import numpy.typing as npt
 from ._jit import jit, jit_inline, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
 from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
+from .gmg_setup import CGWork, encode_fine, pack_guess
 from .pcg import CGOps, cg_iterate
 
 if TYPE_CHECKING:
@@ -250,56 +251,40 @@ def update_p(P: FloatArray, Z: Float32Array, beta: float) -> None:
                 p[k] = np.float64(z[k]) + beta * p[k]
 
 
-@jit
-def _encode_packed(u: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, code: ByteArray,
-                   D: Float32Array) -> bool:
-    """Packed ``code`` (neighbour bits left 1, right 2, lower 4, upper 8 | diagonal << 4; 0 off
-    the unknowns) and ``D`` = 1/diagonal, in one pass; returns False (leaving the arrays partly
-    filled) when the stencil is not a unit one (conductances 0/1, integer diagonal <= 7)."""
-    ny, nx = u.shape
-    for j in range(ny):
-        for i in range(nx):
-            if not u[j, i]:
-                continue
-            cl, cr, cd, cu = cx[j, i], cx[j, i + 1], cy[j, i], cy[j + 1, i]
-            bits = 0
-            deg = 0
-            for b, c in ((1, cl), (2, cr), (4, cd), (8, cu)):
-                if c == 1.0:
-                    bits |= b
-                    deg += 1
-                elif c != 0.0:
-                    return False
-            d = dg[j, i]
-            if d < 0 or d != np.floor(d) or d + deg > 7:
-                return False
-            diag = int(d) + deg
-            k = (i + j) & 1
-            code[k, j + 1, i // 2 + 1] = bits | (diag << 4)
-            D[k, j + 1, i // 2 + 1] = np.float32(1.0 / diag) if diag > 0 else np.float32(0.0)
-    return True
-
-
 class PackedFine:
     """The fine level: byte codes, work arrays and its half of the V-cycle."""
 
     @classmethod
-    def build(cls, u: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray) -> PackedFine | None:
-        """The packed fine level, or None when the stencil is not a unit one (NAHPF)."""
-        self = cls(u.shape)
-        ok = _encode_packed(np.ascontiguousarray(u), np.ascontiguousarray(cx, dtype=float),
-                            np.ascontiguousarray(cy, dtype=float), np.ascontiguousarray(dg, dtype=float),
-                            self.code, self.D)
+    def build(cls, u: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray,
+              reuse: PackedFine | None = None) -> PackedFine | None:
+        """The packed fine level, or None when the stencil is not a unit one (NAHPF).
+        ``reuse``: a fine level of the same shape whose arrays this one takes over (they are
+        rewritten whole, :mod:`hpfviz.field.gmg_setup`); ``reuse`` must not solve afterwards."""
+        self = cls(u.shape, reuse if reuse is not None and reuse.shape == tuple(u.shape) else None)
+        ok = encode_fine(np.ascontiguousarray(u), np.ascontiguousarray(cx, dtype=float),
+                         np.ascontiguousarray(cy, dtype=float), np.ascontiguousarray(dg, dtype=float),
+                         self.code, self.D)
         return self if ok else None
 
-    def __init__(self, shape: tuple[int, int]) -> None:
-        """Zeroed arrays for a ``shape = (ny, nx)`` grid; :meth:`build` fills them."""
+    def __init__(self, shape: tuple[int, int], reuse: PackedFine | None = None) -> None:
+        """Zeroed arrays for a ``shape = (ny, nx)`` grid (or those of ``reuse``, a level of
+        that shape); :meth:`build` fills them."""
         ny, nx = shape
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
+        self._work: CGWork | None = None
+        if reuse is not None:
+            self.code, self.D, self.Z, self._work = reuse.code, reuse.D, reuse.Z, reuse._work
+            return
         self.code = np.zeros(self.pshape, dtype=np.uint8)
         self.D = np.zeros(self.pshape, dtype=np.float32)  # 1/diagonal, 0 off the unknowns
         self.Z = np.zeros(self.pshape, dtype=np.float32)
+
+    def work(self) -> CGWork:
+        """The packed CG's vectors (made on first use, handed on with the arrays)."""
+        if self._work is None:
+            self._work = CGWork(self.pshape)
+        return self._work
 
     @overload
     def zeros(self) -> FloatArray: ...
@@ -354,29 +339,46 @@ def pcg_packed(
     progress: Progress | None = None,
 ) -> tuple[FloatArray, int, float]:
     """Preconditioned CG in the packed layout (same contract as :func:`hpfviz.field.gmg.pcg`)."""
+    X, it, res = pcg_packed_raw(gmg, fine, b, x0, tol, maxiter=maxiter, progress=progress)
+    return fine.to_natural(X), it, res
+
+
+def pcg_packed_raw(
+    gmg: Hierarchy, fine: PackedFine, b: FloatArray, x0: FloatArray | None, tol: float, maxiter: int = 500,
+    progress: Progress | None = None,
+) -> tuple[FloatArray, int, float]:
+    """:func:`pcg_packed` with the packed solution (``fine``'s work array ``X``, valid until its
+    next solve).  A non-finite ``x0`` value on the unknowns starts as ``np.nan_to_num`` has it."""
     m = np.ascontiguousarray(gmg.levels[0].m)
-    B = fine.zeros()
+    w = fine.work()
+    B, X, Q, R, R32, P = w.B, w.X, w.Q, w.R, w.R32, w.P
     pack_masked(np.ascontiguousarray(b, dtype=float), m, B)
-    X = fine.zeros()
-    Q = fine.zeros()
     if x0 is not None:
-        pack_masked(np.ascontiguousarray(x0, dtype=float), m, X)
+        pack_guess(np.ascontiguousarray(x0, dtype=float), m, X)
         apply_dot(X, Q, fine.code)
-    R = B - Q
+        np.subtract(B, Q, out=R)
+    else:  # Q is written by the first apply_dot before it is read
+        X.fill(0.0)
+        np.copyto(R, B)  # B - 0, to the bit
     nb = float(np.sqrt(np.vdot(B, B))) or 1.0
-    R32 = R.astype(np.float32)  # the V-cycle's right-hand side, kept equal to R by update_xr
+    np.copyto(R32, R, casting="same_kind")  # the V-cycle's right-hand side, kept equal to R by update_xr
+
+    def first_p(Z: Float32Array) -> FloatArray:
+        np.copyto(P, Z)
+        return P
+
     ops = CGOps(
         precond=lambda _R: fine.vcycle(gmg, R32),
-        first_p=lambda Z: Z.astype(np.float64),
+        first_p=first_p,
         dot=dot32,
-        apply_dot=lambda P, Q_: apply_dot(P, Q_, fine.code),
-        update_xr=lambda X_, R_, P, Q_, a: update_xr(X_, R_, R32, P, Q_, a),
+        apply_dot=lambda P_, Q_: apply_dot(P_, Q_, fine.code),
+        update_xr=lambda X_, R_, P_, Q_, a: update_xr(X_, R_, R32, P_, Q_, a),
         update_p=update_p,
     )
     it, _ = cg_iterate(ops, X, R, Q, float(np.sqrt(np.vdot(R, R))) / nb, nb, tol, maxiter, progress)
     apply_dot(X, Q, fine.code)  # true residual (the recurrence drifts slightly)
     np.subtract(B, Q, out=R)
-    return fine.to_natural(X), it, float(np.sqrt(np.vdot(R, R))) / nb
+    return X, it, float(np.sqrt(np.vdot(R, R))) / nb
 
 
 # -- coarse grid levels: the same packed layout, conductances one array per direction and colour ---

@@ -26,8 +26,9 @@ import numpy as np
 
 from ._jit import jit, jit_inline
 from ._types import BoolArray, ByteArray, Float32Array, FloatArray, IntArray
-from .gmg_fine import GridLevel, _row_g, _small_integers, pack, sweep_g
+from .gmg_fine import GridLevel, _row_g, sweep_g
 from .gmg_graph import GraphHierarchy, _ldl_solve_rows
+from .gmg_setup import encode_last
 
 
 @jit_inline
@@ -130,53 +131,39 @@ def last_cycle_ldl(X: FloatArray, B: FloatArray, C: ByteArray, D: Float32Array, 
     last_up(X, B, C, D, agg, e, alpha, nu)
 
 
-@jit
-def _encode_last(m: BoolArray, cx: FloatArray, cy: FloatArray, C: ByteArray) -> None:
-    """Packed byte conductances (left, right, lower, upper; 0 off the mask ``m``)."""
-    ny, nx = m.shape
-    for j in range(ny):
-        for i in range(nx):
-            if m[j, i]:
-                c, jp, kp = (i + j) & 1, j + 1, i // 2 + 1
-                C[0, c, jp, kp] = np.uint8(cx[j, i])
-                C[1, c, jp, kp] = np.uint8(cx[j, i + 1])
-                C[2, c, jp, kp] = np.uint8(cy[j, i])
-                C[3, c, jp, kp] = np.uint8(cy[j + 1, i])
-
-
 class PackedLast:
     """The last grid level, packed, over the graph levels (see the module doc)."""
 
     @classmethod
-    def build(cls, lv: GridLevel, diag: FloatArray, invd32: Float32Array, agg: IntArray,
-              reuse: PackedLast | None = None) -> PackedLast | None:
-        """The packed level of ``lv`` (its diagonal ``diag``, the smoother's float32 1/diagonal
-        ``invd32``, the aggregate of each cell ``agg``, -1 for none), or None when its
-        conductances do not fit bytes.  ``reuse``: a level of the same shape whose work arrays
-        it takes."""
-        cx, cy = np.ascontiguousarray(lv.cx, dtype=float), np.ascontiguousarray(lv.cy, dtype=float)
-        if not _small_integers(cx, cy):
-            return None
-        return cls(lv.m, cx, cy, diag, invd32, agg, reuse)
+    def build(cls, lv: GridLevel, agg: IntArray, reuse: PackedLast | None = None) -> PackedLast | None:
+        """The packed level of ``lv`` (the aggregate of each cell ``agg``, -1 for none), or None
+        when its conductances do not fit bytes.  Its diagonal and the smoother's float32
+        1/diagonal are ``lv.diag`` and ``lv.invd32`` (:class:`hpfviz.field.gmg.Level`) to the
+        bit, computed in the same pass (:func:`~hpfviz.field.gmg_setup.encode_last`).
+        ``reuse``: a level of the same shape whose arrays this one takes over (rewritten whole);
+        ``reuse`` must not cycle afterwards."""
+        self = cls(lv.shape, reuse)
+        ok = encode_last(np.ascontiguousarray(lv.m), np.ascontiguousarray(lv.cx, dtype=float),
+                         np.ascontiguousarray(lv.cy, dtype=float), np.ascontiguousarray(lv.dg, dtype=float),
+                         self.C, self.D, self.G)
+        self.agg = np.ascontiguousarray(agg, dtype=np.int64)
+        return self if ok else None
 
-    def __init__(self, m: BoolArray, cx: FloatArray, cy: FloatArray, diag: FloatArray, invd32: Float32Array,
-                 agg: IntArray, reuse: PackedLast | None = None) -> None:
-        ny, nx = m.shape
+    def __init__(self, shape: tuple[int, int], reuse: PackedLast | None = None) -> None:
+        """Zeroed arrays for a ``shape = (ny, nx)`` level (or those of ``reuse``, of that shape);
+        :meth:`build` fills them."""
+        ny, nx = shape
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
-        self.C = np.zeros((4,) + self.pshape, dtype=np.uint8)
-        _encode_last(np.ascontiguousarray(m), cx, cy, self.C)
-        self.D = np.zeros(self.pshape, dtype=np.float32)
-        pack(np.ascontiguousarray(invd32), self.D)
-        self.G = np.zeros(self.pshape)
-        pack(np.ascontiguousarray(diag), self.G)
-        self.agg = np.ascontiguousarray(agg, dtype=np.int64)
-        self.X: FloatArray
-        self.B: FloatArray
+        self.agg: IntArray
         if reuse is not None and reuse.pshape == self.pshape:
-            self.X, self.B = reuse.X, reuse.B  # work arrays: X is overwritten, B written whole by the finer level
-        else:
-            self.X, self.B = np.zeros(self.pshape), np.zeros(self.pshape)
+            # X is overwritten by each cycle, B written whole by the finer level; C, D, G by build
+            self.C, self.D, self.G, self.X, self.B = reuse.C, reuse.D, reuse.G, reuse.X, reuse.B
+            return
+        self.C = np.zeros((4,) + self.pshape, dtype=np.uint8)
+        self.D = np.zeros(self.pshape, dtype=np.float32)
+        self.G = np.zeros(self.pshape)
+        self.X, self.B = np.zeros(self.pshape), np.zeros(self.pshape)
 
     def cycle(self, graph: GraphHierarchy, alpha: float, nu: int) -> FloatArray:
         """The V-cycle for the right-hand side in ``self.B`` -> the packed correction (``self.X``,

@@ -30,27 +30,32 @@ def encode_fine(u: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, co
     """The fine level's packed ``code`` (neighbour bits left 1, right 2, lower 4, upper 8 |
     diagonal << 4) and ``D`` = 1/diagonal, both 0 off the unknowns ``u``, every slot of the grid
     written; False when the stencil is not a unit one (conductances 0/1, integer diagonal
-    <= 7 to fixed cells).  Packed row by packed row, branch-free (the check is accumulated)."""
+    <= 7 to fixed cells).  Each row is encoded branch-free in natural order (a loop the compiler
+    vectorises; the check is accumulated), then scattered to its packed slots."""
     ny, nx = u.shape
-    bad = False
-    for c in range(2):
-        for j in range(ny):
-            s = (j + c) & 1
-            uj, cxj, cdj, cuj, dgj = u[j], cx[j], cy[j], cy[j + 1], dg[j]
-            crow, drow = code[c, j + 1], D[c, j + 1]
-            for k in range((nx - s + 1) // 2):
-                i = 2 * k + s
-                cl, cr, cd, cu, d, on = cxj[i], cxj[i + 1], cdj[i], cuj[i], dgj[i], uj[i]
-                deg = np.int64(cl == 1.0) + np.int64(cr == 1.0) + np.int64(cd == 1.0) + np.int64(cu == 1.0)
-                ok = (((cl == 0.0) | (cl == 1.0)) & ((cr == 0.0) | (cr == 1.0)) & ((cd == 0.0) | (cd == 1.0))
-                      & ((cu == 0.0) | (cu == 1.0)) & (d >= 0.0) & (d == np.floor(d)) & (d + deg <= 7.0))
-                bad |= on & (not ok)
-                diag = np.int64(min(max(d, 0.0), 7.0)) + deg  # = d + deg when ok
-                bits = (np.int64(cl == 1.0) | (np.int64(cr == 1.0) << 1) | (np.int64(cd == 1.0) << 2)
-                        | (np.int64(cu == 1.0) << 3))
-                crow[k + 1] = np.uint8((bits | (diag << 4)) if on else 0)
-                drow[k + 1] = np.float32(1.0 / diag) if (on and diag > 0) else np.float32(0.0)
-    return not bad
+    tc = np.empty(nx, dtype=np.uint8)
+    td = np.empty(nx, dtype=np.float32)
+    nbad = 0
+    for j in range(ny):
+        uj, cxj, cdj, cuj, dgj = u[j], cx[j], cy[j], cy[j + 1], dg[j]
+        for i in range(nx):
+            cl, cr, cd, cu, d = cxj[i], cxj[i + 1], cdj[i], cuj[i], dgj[i]
+            on = np.int32(uj[i])
+            l1, r1 = np.int32(cl == 1.0), np.int32(cr == 1.0)
+            d1, u1 = np.int32(cd == 1.0), np.int32(cu == 1.0)
+            deg = l1 + r1 + d1 + u1
+            okc = ((l1 | np.int32(cl == 0.0)) & (r1 | np.int32(cr == 0.0)) & (d1 | np.int32(cd == 0.0))
+                   & (u1 | np.int32(cu == 0.0)))
+            dd = min(max(d, 0.0), 7.0)
+            okd = np.int32(dd == d) & np.int32(d == np.floor(d)) & np.int32(d + deg <= 7.0)
+            nbad += on & (1 - (okc & okd))
+            diag = np.int32(dd) + deg  # = d + deg where the check holds
+            tc[i] = np.uint8((l1 | (r1 << 1) | (d1 << 2) | (u1 << 3) | (diag << 4)) * on)
+            td[i] = np.float32(1.0 / np.float64(max(diag, 1))) * np.float32(on * (diag > 0))
+        for i in range(nx):
+            code[(i + j) & 1, j + 1, i // 2 + 1] = tc[i]
+            D[(i + j) & 1, j + 1, i // 2 + 1] = td[i]
+    return nbad == 0
 
 
 @jit
@@ -58,31 +63,40 @@ def encode_last(m: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, C:
                 G: FloatArray) -> bool:
     """The packed last level in one pass, every slot of the grid written: byte conductances
     ``C`` (left, right, lower, upper), the smoother's float32 1/diagonal ``D`` and the float64
-    diagonal ``G`` (all 0 off the mask ``m``); False (the arrays partly written) when a
-    conductance is not an integer in 0..255."""
+    diagonal ``G`` (all 0 off the mask ``m``); False (nothing written) when a
+    conductance is not an integer in 0..255.  Row by row as :func:`encode_fine`."""
+    nbad = 0
     for a in (cx, cy):
         for j in range(a.shape[0]):
+            aj = a[j]
             for i in range(a.shape[1]):
-                c = a[j, i]
-                if not (0.0 <= c <= 255.0 and c == np.floor(c)):
-                    return False
+                c = aj[i]
+                nbad += np.int32(not (0.0 <= c <= 255.0 and c == np.floor(c)))
+    if nbad:
+        return False
     ny, nx = m.shape
+    tc = np.empty((4, nx), dtype=np.uint8)
+    td = np.empty(nx, dtype=np.float32)
+    tg = np.empty(nx)
     for j in range(ny):
+        mj, cxj, cdj, cuj, dgj = m[j], cx[j], cy[j], cy[j + 1], dg[j]
+        for i in range(nx):
+            on = mj[i]
+            cl, cr, cd, cu = cxj[i], cxj[i + 1], cdj[i], cuj[i]
+            tc[0, i] = np.uint8(cl) if on else np.uint8(0)
+            tc[1, i] = np.uint8(cr) if on else np.uint8(0)
+            tc[2, i] = np.uint8(cd) if on else np.uint8(0)
+            tc[3, i] = np.uint8(cu) if on else np.uint8(0)
+            d = dgj[i] + cr + cl + cu + cd  # Level.diag's order
+            tg[i] = d if on else 0.0
+            inv = np.float32(1.0 / d) if d != 0.0 else np.float32(math.copysign(math.inf, d))
+            td[i] = inv if on else np.float32(0.0)
         for i in range(nx):
             c, jp, kp = (i + j) & 1, j + 1, i // 2 + 1
-            if not m[j, i]:
-                for q in range(4):
-                    C[q, c, jp, kp] = 0
-                D[c, jp, kp] = np.float32(0.0)
-                G[c, jp, kp] = 0.0
-                continue
-            C[0, c, jp, kp] = np.uint8(cx[j, i])
-            C[1, c, jp, kp] = np.uint8(cx[j, i + 1])
-            C[2, c, jp, kp] = np.uint8(cy[j, i])
-            C[3, c, jp, kp] = np.uint8(cy[j + 1, i])
-            d = dg[j, i] + cx[j, i + 1] + cx[j, i] + cy[j + 1, i] + cy[j, i]  # Level.diag's order
-            G[c, jp, kp] = d
-            D[c, jp, kp] = np.float32(1.0 / d) if d != 0.0 else np.float32(math.copysign(math.inf, d))
+            for q in range(4):
+                C[q, c, jp, kp] = tc[q, i]
+            D[c, jp, kp] = td[i]
+            G[c, jp, kp] = tg[i]
     return True
 
 

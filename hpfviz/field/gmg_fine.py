@@ -30,7 +30,7 @@ import numpy.typing as npt
 from ._jit import jit, jit_inline, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
 from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
-from .gmg_setup import CGWork, encode_fine, pack_guess
+from .gmg_setup import CGWork, encode_fine, pack_start, residual32
 from .pcg import CGOps, cg_iterate
 
 if TYPE_CHECKING:
@@ -352,16 +352,17 @@ def pcg_packed_raw(
     m = np.ascontiguousarray(gmg.levels[0].m)
     w = fine.work()
     B, X, Q, R, R32, P = w.B, w.X, w.Q, w.R, w.R32, w.P
-    pack_masked(np.ascontiguousarray(b, dtype=float), m, B)
+    b = np.ascontiguousarray(b, dtype=float)
     if x0 is not None:
-        pack_guess(np.ascontiguousarray(x0, dtype=float), m, X)
+        pack_start(b, np.ascontiguousarray(x0, dtype=float), m, B, X)
         apply_dot(X, Q, fine.code)
-        np.subtract(B, Q, out=R)
+        residual32(B, Q, R, R32)  # R32: the V-cycle's right-hand side, kept equal to R by update_xr
     else:  # Q is written by the first apply_dot before it is read
+        pack_masked(b, m, B)
         X.fill(0.0)
         np.copyto(R, B)  # B - 0, to the bit
+        np.copyto(R32, R, casting="same_kind")
     nb = float(np.sqrt(np.vdot(B, B))) or 1.0
-    np.copyto(R32, R, casting="same_kind")  # the V-cycle's right-hand side, kept equal to R by update_xr
 
     def first_p(Z: Float32Array) -> FloatArray:
         np.copyto(P, Z)

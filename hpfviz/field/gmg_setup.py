@@ -9,7 +9,7 @@ level's values ends up equal to one built from zeros, and the halo (never writte
 The values are exactly those of the natural definitions (tests/field/test_gmg_setup.py):
 :func:`encode_fine` the fine level's byte codes and float32 1/diagonal; :func:`encode_last` the
 last level's byte conductances, the packed ``Level.invd32`` and ``Level.diag`` (the same sums
-in the same order); :func:`pack_guess` packs ``np.nan_to_num(np.where(m, x0, 0))``.
+in the same order); :func:`pack_start` packs ``np.nan_to_num(np.where(m, x0, 0))`` as the guess.
 """
 
 from __future__ import annotations
@@ -101,15 +101,35 @@ def encode_last(m: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, C:
 
 
 @jit
-def pack_guess(a: FloatArray, m: BoolArray, out: FloatArray) -> None:
-    """``pack(np.nan_to_num(np.where(m, a, 0)), out)`` in one pass (the halo untouched)."""
-    ny, nx = a.shape
+def pack_start(b: FloatArray, x0: FloatArray, m: BoolArray, B: FloatArray, X: FloatArray) -> None:
+    """``pack(where(m, b, 0), B)`` and ``pack(np.nan_to_num(where(m, x0, 0)), X)`` in one pass (the
+    halos untouched)."""
+    ny, nx = m.shape
+    tb = np.empty(nx)
+    tx = np.empty(nx)
     for j in range(ny):
+        mj, bj, xj = m[j], b[j], x0[j]
         for i in range(nx):
-            v = a[j, i] if m[j, i] else 0.0
-            if not np.isfinite(v):
-                v = 0.0 if np.isnan(v) else (FMAX if v > 0 else -FMAX)
-            out[(i + j) & 1, j + 1, i // 2 + 1] = v
+            on = mj[i]
+            tb[i] = bj[i] if on else 0.0
+            v = xj[i] if on else 0.0
+            tx[i] = 0.0 if v != v else min(max(v, -FMAX), FMAX)  # nan_to_num: NaN 0, +-inf +-max
+        for i in range(nx):
+            c, k = (i + j) & 1, i // 2 + 1
+            B[c, j + 1, k] = tb[i]
+            X[c, j + 1, k] = tx[i]
+
+
+@jit
+def residual32(B: FloatArray, Q: FloatArray, R: FloatArray, R32: Float32Array) -> None:
+    """``R = B - Q`` and ``R32 = float32(R)`` in one pass."""
+    for c in range(2):
+        for j in range(B.shape[1]):
+            b, q, r, r32 = B[c, j], Q[c, j], R[c, j], R32[c, j]
+            for k in range(B.shape[2]):
+                v = b[k] - q[k]
+                r[k] = v
+                r32[k] = np.float32(v)
 
 
 @jit
@@ -118,13 +138,11 @@ def assemble_packed(X: FloatArray, domain: BoolArray, fixed: BoolArray, values: 
     NaN elsewhere."""
     ny, nx = domain.shape
     for j in range(ny):
+        dj, fj, vj, out = domain[j], fixed[j], values[j], V[j]
+        x0, x1 = X[j & 1, j + 1], X[1 - (j & 1), j + 1]  # the colours of the row's even / odd cells
         for i in range(nx):
-            if not domain[j, i]:
-                V[j, i] = np.nan
-            elif fixed[j, i]:
-                V[j, i] = values[j, i]
-            else:
-                V[j, i] = X[(i + j) & 1, j + 1, i // 2 + 1]
+            x = x0[i // 2 + 1] if i % 2 == 0 else x1[i // 2 + 1]
+            out[i] = (vj[i] if fj[i] else x) if dj[i] else np.nan
 
 
 class CGWork:

@@ -99,15 +99,32 @@ def test_encode_last_is_the_level_packed(spec, seed2):
     assert not S.encode_last(lv.m, lv.cx, lv.cy + 256.0, lv.dg, C, D, Gd)
 
 
-def test_guess_is_packed_as_nan_to_num():
+def test_start_packs_the_guess_as_nan_to_num():
     rng = np.random.default_rng(5)
     u = rng.random((11, 14)) > 0.3
-    x0 = rng.standard_normal(u.shape)
+    x0, b = rng.standard_normal(u.shape), rng.standard_normal(u.shape)
     x0.flat[rng.choice(x0.size, 30, replace=False)] = rng.choice([np.nan, np.inf, -np.inf], 30)
+    x0[0, :3] = -0.0
     fine = F.PackedFine(u.shape)
-    out = fine.zeros()
-    S.pack_guess(x0, u, out)
-    assert np.array_equal(out, fine.to_packed(np.nan_to_num(np.where(u, x0, 0.0))))
+    B, X = fine.zeros(), fine.zeros()
+    S.pack_start(b, x0, u, B, X)
+    assert np.array_equal(B, fine.to_packed(np.where(u, b, 0.0)))
+    ref = fine.to_packed(np.nan_to_num(np.where(u, x0, 0.0)))
+    assert np.array_equal(X, ref) and np.array_equal(np.signbit(X), np.signbit(ref))
+    R, R32 = fine.zeros(), fine.zeros(np.float32)
+    S.residual32(B, X, R, R32)
+    assert np.array_equal(R, B - X) and np.array_equal(R32, (B - X).astype(np.float32))
+
+
+def test_assemble_packed_is_the_natural_assembly():
+    rng = np.random.default_rng(6)
+    for shape in ((7, 9), (8, 8), (5, 12)):
+        domain = rng.random(shape) > 0.2
+        fixed = domain & (rng.random(shape) > 0.8)
+        values, x = rng.standard_normal(shape), rng.standard_normal(shape)
+        V = np.empty(shape)
+        S.assemble_packed(F.PackedFine(shape).to_packed(x), domain, fixed, values, V)
+        assert np.array_equal(V, np.where(domain, np.where(fixed, values, x), np.nan), equal_nan=True)
 
 
 def belief_problems(n: int, steps: int, seed: int, max_change: int):

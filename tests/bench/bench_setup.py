@@ -40,10 +40,10 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 PARTS = ("solve", "cg", "stencil", "setup")
-sys.path[:0] = [ROOT, HERE]  # this tree's hpfviz, and bench_sensing
 
 
 def capture(n: int, duration: float, path: str) -> None:
+    sys.path[:0] = [ROOT, HERE]  # this tree's hpfviz, and bench_sensing
     from bench_sensing import machine, room
 
     from hpfviz.field import gmg as G
@@ -76,7 +76,10 @@ def capture(n: int, duration: float, path: str) -> None:
 
 
 def worker(path: str) -> None:
-    """Replay the recorded solves (in the tree on ``sys.path``); JSON of the timings on stdout."""
+    """Replay the recorded solves (in the tree on ``PYTHONPATH``); JSON of the timings on stdout."""
+    import hpfviz
+
+    assert os.path.dirname(os.path.dirname(os.path.abspath(hpfviz.__file__))) == os.path.abspath(os.getcwd())
     from hpfviz.field import gmg as G
     from hpfviz.field import gmg_fine as F
     from hpfviz.field import problem as P

@@ -42,7 +42,7 @@ from .gmg_coarse import first_graph_level
 from .gmg_fine import WARM_UPS, PackedFine, PackedLevel, pack, pcg_packed, pcg_packed_raw, unpack
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
 from .gmg_last import PackedLast
-from .gmg_setup import assemble_packed
+from .gmg_setup import assemble_packed, coarsen_blocks
 from .pcg import CGOps, cg_iterate
 from .solvers import SolveExtra
 
@@ -181,25 +181,6 @@ def _prolong_from_graph(vp: FloatArray, e: FloatArray, agg: IntArray, alpha: flo
 
 
 @jit
-def _coarsen(m: BoolArray, dg: FloatArray, cx: FloatArray, cy: FloatArray, mc: BoolArray, dgc: FloatArray,
-             cxc: FloatArray, cyc: FloatArray) -> None:
-    """Galerkin coarsening over 2x2 blocks (see the module doc): block mask, summed coupling to
-    fixed cells, summed conductances of the fine faces on each coarse face (outer faces 0)."""
-    ny, nx = m.shape
-    for j in range(ny):
-        for i in range(nx):
-            if m[j, i]:
-                mc[j // 2, i // 2] = True
-            dgc[j // 2, i // 2] += dg[j, i]
-    for j in range(ny):
-        for i in range(2, nx, 2):  # interior coarse faces lie on even fine columns
-            cxc[j // 2, i // 2] += cx[j, i]
-    for j in range(2, ny, 2):
-        for i in range(nx):
-            cyc[j // 2, i // 2] += cy[j, i]
-
-
-@jit
 def _leaky_blocks(m: BoolArray, cx: FloatArray, cy: FloatArray) -> int:
     ny, nx = m.shape
     count = 0
@@ -266,14 +247,19 @@ class Level:
         return ny, nx
 
     def coarsen(self) -> Level:
+        """The Galerkin coarsening over 2x2 blocks (see the module doc): block mask, summed
+        coupling to fixed cells, summed conductances of the fine faces on each coarse face
+        (outer faces 0)."""
+        return self.coarsen_counted()[0]
+
+    def coarsen_counted(self) -> tuple[Level, int]:
+        """``(coarsen(), leaky_blocks())`` in one pass."""
         ny, nx = self.m.shape
         Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
-        mc = np.zeros((Ny, Nx), dtype=bool)
-        dgc = np.zeros((Ny, Nx))
-        cxc = np.zeros((Ny, Nx + 1))
-        cyc = np.zeros((Ny + 1, Nx))
-        _coarsen(self.m, self.dg, self.cx, self.cy, mc, dgc, cxc, cyc)
-        return Level(mc, cxc, cyc, dgc)
+        mc, dgc, cxc, cyc = np.zeros((Ny, Nx), dtype=bool), np.zeros((Ny, Nx)), np.zeros((Ny, Nx + 1)), \
+            np.zeros((Ny + 1, Nx))
+        leaky = coarsen_blocks(self.m, self.dg, self.cx, self.cy, mc, dgc, cxc, cyc)
+        return Level(mc, cxc, cyc, dgc), int(leaky)
 
     def leaky_blocks(self) -> int:
         """Number of 2x2 blocks whose unknown cells are *not* connected inside the block: their
@@ -311,9 +297,10 @@ class GMG:
             # stop the grid coarsening where 2x2 blocks would leak across walls (thin maze walls
             # at the coarse scale): a leaky coarse problem is a poor preconditioner (10x
             # iterations); below it the leak-free graph aggregation of gmg_graph takes over
-            if lv.leaky_blocks() > LEAK_TOL * n / 4:
+            coarse, leaky = lv.coarsen_counted()
+            if leaky > LEAK_TOL * n / 4:
                 break
-            self.levels.append(lv.coarsen())
+            self.levels.append(coarse)
         self.alpha = alpha
         self.nu = nu
         self._buffers: dict[Hashable, FloatArray] = {}

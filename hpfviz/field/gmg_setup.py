@@ -145,6 +145,50 @@ def assemble_packed(X: FloatArray, domain: BoolArray, fixed: BoolArray, values: 
             out[i] = (vj[i] if fj[i] else x) if dj[i] else np.nan
 
 
+@jit
+def coarsen_blocks(m: BoolArray, dg: FloatArray, cx: FloatArray, cy: FloatArray, mc: BoolArray, dgc: FloatArray,
+                   cxc: FloatArray, cyc: FloatArray) -> int:
+    """The Galerkin coarsening of :class:`hpfviz.field.gmg.Level` over 2x2 blocks, block by block
+    into the zeroed ``mc``, ``dgc``, ``cxc``, ``cyc`` (each sum from 0.0 in the fine row-major
+    order, as cell-by-cell accumulation has it), and in the same pass the number of leaky
+    blocks (``Level.leaky_blocks``: unknowns of the block not connected inside it)."""
+    ny, nx = m.shape
+    Ny, Nx = mc.shape
+    leaky = 0
+    for J in range(Ny):
+        j0 = 2 * J
+        two = j0 + 1 < ny
+        j1 = j0 + 1 if two else j0
+        m0, m1, d0, d1, x0, x1, y0, y1 = m[j0], m[j1], dg[j0], dg[j1], cx[j0], cx[j1], cy[j0], cy[j1]
+        for I in range(Nx):
+            i0 = 2 * I
+            r = i0 + 1 < nx
+            i1 = i0 + 1 if r else i0
+            s = 0.0 + d0[i0]
+            nodes = np.int64(m0[i0])
+            edges = 0
+            if r:
+                s += d0[i1]
+                nodes += m0[i1]
+                edges += x0[i1] > 0
+            if two:
+                s += d1[i0]
+                nodes += m1[i0]
+                edges += y1[i0] > 0
+                if r:
+                    s += d1[i1]
+                    nodes += m1[i1]
+                    edges += (x1[i1] > 0) + (y1[i1] > 0)
+            mc[J, I] = nodes > 0
+            dgc[J, I] = s
+            if I >= 1:
+                cxc[J, I] = (0.0 + x0[i0] + x1[i0]) if two else 0.0 + x0[i0]
+            if J >= 1:
+                cyc[J, I] = (0.0 + y0[i0] + y0[i1]) if r else 0.0 + y0[i0]
+            leaky += nodes - edges + (1 if edges == 4 else 0) > 1
+    return leaky
+
+
 class CGWork:
     """The packed CG's vectors for one grid shape (kept across solves: no fresh pages per solve).
     ``B``, ``X``, ``R``, ``R32``, ``Q``, ``P``: right-hand side, iterate, residual and its

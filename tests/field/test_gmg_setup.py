@@ -127,6 +127,43 @@ def test_assemble_packed_is_the_natural_assembly():
         assert np.array_equal(V, np.where(domain, np.where(fixed, values, x), np.nan), equal_nan=True)
 
 
+def coarsen_ref(m, dg, cx, cy):
+    """Cell-by-cell accumulation into zeroed coarse arrays, in the fine row-major order."""
+    ny, nx = m.shape
+    Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
+    mc, dgc, cxc, cyc = np.zeros((Ny, Nx), bool), np.zeros((Ny, Nx)), np.zeros((Ny, Nx + 1)), np.zeros((Ny + 1, Nx))
+    for j in range(ny):
+        for i in range(nx):
+            mc[j // 2, i // 2] |= m[j, i]
+            dgc[j // 2, i // 2] += dg[j, i]
+    for j in range(ny):
+        for i in range(2, nx, 2):
+            cxc[j // 2, i // 2] += cx[j, i]
+    for j in range(2, ny, 2):
+        for i in range(nx):
+            cyc[j // 2, i // 2] += cy[j, i]
+    return mc, dgc, cxc, cyc
+
+
+@settings(max_examples=60, deadline=None)
+@given(masks, st.booleans())
+def test_coarsen_blocks_is_the_cell_by_cell_coarsening(spec, unit):
+    """Bit for bit (signed zeros too), general conductances and couplings, and the leaky count."""
+    ny, nx, p, seed = spec
+    rng = np.random.default_rng(seed)
+    m = rng.random((ny, nx)) >= p
+    if unit:
+        cx, cy, dg = stencil_of(m, rng, p_cut=0.3)
+    else:
+        cx, cy = rng.random((ny, nx + 1)) * (rng.random((ny, nx + 1)) > 0.3), rng.random((ny + 1, nx))
+        dg = np.where(rng.random((ny, nx)) < 0.2, -0.0, rng.standard_normal((ny, nx)))
+    lv = G.Level(m, cx, cy, dg)
+    coarse, leaky = lv.coarsen_counted()
+    for a, b in zip((coarse.m, coarse.dg, coarse.cx, coarse.cy), coarsen_ref(m, dg, cx, cy), strict=True):
+        assert a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+    assert leaky == lv.leaky_blocks()
+
+
 def belief_problems(n: int, steps: int, seed: int, max_change: int):
     """A sequence of problems on an n x n room whose obstacle mask changes in 1..max_change
     random cells (random boxes) per step, with the start moving: a re-planner's solves."""

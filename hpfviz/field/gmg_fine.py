@@ -29,8 +29,8 @@ import numpy.typing as npt
 
 from ._jit import jit, jit_inline, jit_reassoc
 from ._types import AnyFloatArray, BoolArray, ByteArray, Float32Array, FloatArray, Progress
-from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
 from .gmg_setup import CGWork, encode_fine, pack_start, residual32
+from .gmg_transfer import prolong_add_packed, residual_restrict_g_packed, residual_restrict_packed, residual_row
 from .pcg import CGOps, cg_iterate
 
 if TYPE_CHECKING:
@@ -273,11 +273,14 @@ class PackedFine:
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
         self._work: CGWork | None = None
+        self.code: ByteArray
+        self.D: Float32Array  # 1/diagonal, 0 off the unknowns
+        self.Z: Float32Array
         if reuse is not None:
             self.code, self.D, self.Z, self._work = reuse.code, reuse.D, reuse.Z, reuse._work
             return
         self.code = np.zeros(self.pshape, dtype=np.uint8)
-        self.D = np.zeros(self.pshape, dtype=np.float32)  # 1/diagonal, 0 off the unknowns
+        self.D = np.zeros(self.pshape, dtype=np.float32)
         self.Z = np.zeros(self.pshape, dtype=np.float32)
 
     def work(self) -> CGWork:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import jit, jit_inline
-from ._types import BoolArray, ByteArray, Float32Array, FloatArray, IntArray
+from ._types import ByteArray, Float32Array, FloatArray, IntArray
 from .gmg_fine import GridLevel, _row_g, sweep_g
 from .gmg_graph import GraphHierarchy, _ldl_solve_rows
 from .gmg_setup import encode_last
@@ -156,6 +156,11 @@ class PackedLast:
         self.shape = (ny, nx)
         self.pshape = (2, ny + 2, (nx + 1) // 2 + 2)
         self.agg: IntArray
+        self.C: ByteArray
+        self.D: Float32Array
+        self.G: FloatArray
+        self.X: FloatArray
+        self.B: FloatArray
         if reuse is not None and reuse.pshape == self.pshape:
             # X is overwritten by each cycle, B written whole by the finer level; C, D, G by build
             self.C, self.D, self.G, self.X, self.B = reuse.C, reuse.D, reuse.G, reuse.X, reuse.B

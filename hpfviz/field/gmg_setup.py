@@ -48,10 +48,10 @@ def encode_fine(u: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, co
                    & (u1 | np.int32(cu == 0.0)))
             dd = min(max(d, 0.0), 7.0)
             okd = np.int32(dd == d) & np.int32(d == np.floor(d)) & np.int32(d + deg <= 7.0)
-            nbad += on & (1 - (okc & okd))
+            nbad += int(on & (1 - (okc & okd)))
             diag = np.int32(dd) + deg  # = d + deg where the check holds
             tc[i] = np.uint8((l1 | (r1 << 1) | (d1 << 2) | (u1 << 3) | (diag << 4)) * on)
-            td[i] = np.float32(1.0 / np.float64(max(diag, 1))) * np.float32(on * (diag > 0))
+            td[i] = np.float32(1.0 / max(float(diag), 1.0)) * np.float32(on * (diag > 0))
         for i in range(nx):
             code[(i + j) & 1, j + 1, i // 2 + 1] = tc[i]
             D[(i + j) & 1, j + 1, i // 2 + 1] = td[i]
@@ -71,7 +71,7 @@ def encode_last(m: BoolArray, cx: FloatArray, cy: FloatArray, dg: FloatArray, C:
             aj = a[j]
             for i in range(a.shape[1]):
                 c = aj[i]
-                nbad += np.int32(not (0.0 <= c <= 255.0 and c == np.floor(c)))
+                nbad += int(not (0.0 <= c <= 255.0 and c == np.floor(c)))
     if nbad:
         return False
     ny, nx = m.shape
@@ -155,37 +155,37 @@ def coarsen_blocks(m: BoolArray, dg: FloatArray, cx: FloatArray, cy: FloatArray,
     ny, nx = m.shape
     Ny, Nx = mc.shape
     leaky = 0
-    for J in range(Ny):
-        j0 = 2 * J
+    for jb in range(Ny):
+        j0 = 2 * jb
         two = j0 + 1 < ny
         j1 = j0 + 1 if two else j0
         m0, m1, d0, d1, x0, x1, y0, y1 = m[j0], m[j1], dg[j0], dg[j1], cx[j0], cx[j1], cy[j0], cy[j1]
-        for I in range(Nx):
-            i0 = 2 * I
+        for ib in range(Nx):
+            i0 = 2 * ib
             r = i0 + 1 < nx
             i1 = i0 + 1 if r else i0
             s = 0.0 + d0[i0]
-            nodes = np.int64(m0[i0])
+            nodes = int(m0[i0])
             edges = 0
             if r:
                 s += d0[i1]
-                nodes += m0[i1]
-                edges += x0[i1] > 0
+                nodes += int(m0[i1])
+                edges += int(x0[i1] > 0)
             if two:
                 s += d1[i0]
-                nodes += m1[i0]
-                edges += y1[i0] > 0
+                nodes += int(m1[i0])
+                edges += int(y1[i0] > 0)
                 if r:
                     s += d1[i1]
-                    nodes += m1[i1]
-                    edges += (x1[i1] > 0) + (y1[i1] > 0)
-            mc[J, I] = nodes > 0
-            dgc[J, I] = s
-            if I >= 1:
-                cxc[J, I] = (0.0 + x0[i0] + x1[i0]) if two else 0.0 + x0[i0]
-            if J >= 1:
-                cyc[J, I] = (0.0 + y0[i0] + y0[i1]) if r else 0.0 + y0[i0]
-            leaky += nodes - edges + (1 if edges == 4 else 0) > 1
+                    nodes += int(m1[i1])
+                    edges += int(x1[i1] > 0) + int(y1[i1] > 0)
+            mc[jb, ib] = nodes > 0
+            dgc[jb, ib] = s
+            if ib >= 1:
+                cxc[jb, ib] = (0.0 + x0[i0] + x1[i0]) if two else 0.0 + x0[i0]
+            if jb >= 1:
+                cyc[jb, ib] = (0.0 + y0[i0] + y0[i1]) if r else 0.0 + y0[i0]
+            leaky += int(nodes - edges + (1 if edges == 4 else 0) > 1)
     return leaky
 
 

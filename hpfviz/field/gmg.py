@@ -289,8 +289,10 @@ class GMG:
                  reuse: GMG | None = None, max_lu: int | None = None, packed_last: bool = True,
                  hint: GraphHierarchy | None = None) -> None:
         """``reuse``: a previous hierarchy whose solve below the grid levels this one may take
-        (:meth:`_reuse_coarse`); ``hint``: a previous hierarchy's graph levels whose elimination
-        order a new factor may take (:class:`~hpfviz.field.gmg_graph.GraphHierarchy`)."""
+        (:meth:`_reuse_coarse`), and whose packed fine and last levels' arrays it builds into
+        (:meth:`_take_fine`: ``reuse`` then goes on in the natural layout); ``hint``: a previous
+        hierarchy's graph levels whose elimination order a new factor may take
+        (:class:`~hpfviz.field.gmg_graph.GraphHierarchy`)."""
         self.levels = [fine]
         while (n := np.count_nonzero(self.levels[-1].m)) > COARSEST and min(self.levels[-1].shape) > 2:
             lv = self.levels[-1]
@@ -493,7 +495,8 @@ class HierarchyCache:
     at a time (:class:`hpfviz.field.replan.Replanner`).
 
     Every solve rebuilds the fine level and the grid levels (exact for the new mask, and cheap:
-    compiled block sums), and takes the previous hierarchy's solve below them -- the sparse LU
+    compiled block sums, the packed levels and CG vectors written into the previous hierarchy's
+    arrays, :mod:`hpfviz.field.gmg_setup`), and takes the previous hierarchy's solve below them -- the sparse LU
     or dense Cholesky factor, or the graph levels, the costly part of a setup -- while
     :meth:`GMG._reuse_coarse` allows it.  After a solve that needed ``STALE_EXTRA`` iterations
     more than the last solve with a freshly built coarse solve, the next one builds afresh."""

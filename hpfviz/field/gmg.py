@@ -566,7 +566,7 @@ def warm_up_coarse() -> None:
     a rebuild in a previous order (:mod:`hpfviz.field.gmg_ldl`), which the engine's small
     warm-up solves do not reach: squares of 90 x 90 and 180 x 180 (their last grid level 45 x 45,
     about 530 aggregates, below the fine level or below a packed level), solved, then rebuilt
-    with the first build as the hint."""
+    with the first build as the hint (and warm-started: the packed CG's start from a guess)."""
     for n in (90, 180):
         m = np.ones((n, n), dtype=bool)
         cx, cy = np.ones((n, n + 1)), np.ones((n + 1, n))
@@ -578,7 +578,7 @@ def warm_up_coarse() -> None:
         b[0, 0] = 1.0
         gm = GMG(Level(m, cx, cy, dg), max_lu=0)
         pcg(gm, b, None, 1e-3, maxiter=2)
-        pcg(GMG(Level(m, cx, cy, dg), max_lu=0, hint=gm.graph), b, None, 1e-3, maxiter=2)
+        pcg(GMG(Level(m, cx, cy, dg), max_lu=0, hint=gm.graph), b, b, 1e-3, maxiter=2)  # a warm start too
 
 
 WARM_UPS.append(warm_up_coarse)

@@ -39,9 +39,10 @@ import scipy.sparse as sp
 from ._jit import jit, jit_inline
 from ._types import BoolArray, Float32Array, FloatArray, IntArray, Progress
 from .gmg_coarse import first_graph_level
-from .gmg_fine import WARM_UPS, PackedFine, PackedLevel, pack, pcg_packed, unpack
+from .gmg_fine import WARM_UPS, PackedFine, PackedLevel, pack, pcg_packed, pcg_packed_raw, unpack
 from .gmg_graph import DENSE_MAX, GraphHierarchy, aggregate
 from .gmg_last import PackedLast
+from .gmg_setup import assemble_packed, coarsen_blocks
 from .pcg import CGOps, cg_iterate
 from .solvers import SolveExtra
 
@@ -180,25 +181,6 @@ def _prolong_from_graph(vp: FloatArray, e: FloatArray, agg: IntArray, alpha: flo
 
 
 @jit
-def _coarsen(m: BoolArray, dg: FloatArray, cx: FloatArray, cy: FloatArray, mc: BoolArray, dgc: FloatArray,
-             cxc: FloatArray, cyc: FloatArray) -> None:
-    """Galerkin coarsening over 2x2 blocks (see the module doc): block mask, summed coupling to
-    fixed cells, summed conductances of the fine faces on each coarse face (outer faces 0)."""
-    ny, nx = m.shape
-    for j in range(ny):
-        for i in range(nx):
-            if m[j, i]:
-                mc[j // 2, i // 2] = True
-            dgc[j // 2, i // 2] += dg[j, i]
-    for j in range(ny):
-        for i in range(2, nx, 2):  # interior coarse faces lie on even fine columns
-            cxc[j // 2, i // 2] += cx[j, i]
-    for j in range(2, ny, 2):
-        for i in range(nx):
-            cyc[j // 2, i // 2] += cy[j, i]
-
-
-@jit
 def _leaky_blocks(m: BoolArray, cx: FloatArray, cy: FloatArray) -> int:
     ny, nx = m.shape
     count = 0
@@ -265,14 +247,19 @@ class Level:
         return ny, nx
 
     def coarsen(self) -> Level:
+        """The Galerkin coarsening over 2x2 blocks (see the module doc): block mask, summed
+        coupling to fixed cells, summed conductances of the fine faces on each coarse face
+        (outer faces 0)."""
+        return self.coarsen_counted()[0]
+
+    def coarsen_counted(self) -> tuple[Level, int]:
+        """``(coarsen(), leaky_blocks())`` in one pass."""
         ny, nx = self.m.shape
         Ny, Nx = (ny + 1) // 2, (nx + 1) // 2
-        mc = np.zeros((Ny, Nx), dtype=bool)
-        dgc = np.zeros((Ny, Nx))
-        cxc = np.zeros((Ny, Nx + 1))
-        cyc = np.zeros((Ny + 1, Nx))
-        _coarsen(self.m, self.dg, self.cx, self.cy, mc, dgc, cxc, cyc)
-        return Level(mc, cxc, cyc, dgc)
+        mc, dgc, cxc, cyc = np.zeros((Ny, Nx), dtype=bool), np.zeros((Ny, Nx)), np.zeros((Ny, Nx + 1)), \
+            np.zeros((Ny + 1, Nx))
+        leaky = coarsen_blocks(self.m, self.dg, self.cx, self.cy, mc, dgc, cxc, cyc)
+        return Level(mc, cxc, cyc, dgc), int(leaky)
 
     def leaky_blocks(self) -> int:
         """Number of 2x2 blocks whose unknown cells are *not* connected inside the block: their
@@ -302,17 +289,20 @@ class GMG:
                  reuse: GMG | None = None, max_lu: int | None = None, packed_last: bool = True,
                  hint: GraphHierarchy | None = None) -> None:
         """``reuse``: a previous hierarchy whose solve below the grid levels this one may take
-        (:meth:`_reuse_coarse`); ``hint``: a previous hierarchy's graph levels whose elimination
-        order a new factor may take (:class:`~hpfviz.field.gmg_graph.GraphHierarchy`)."""
+        (:meth:`_reuse_coarse`), and whose packed fine and last levels' arrays it builds into
+        (:meth:`_take_fine`: ``reuse`` then goes on in the natural layout); ``hint``: a previous
+        hierarchy's graph levels whose elimination order a new factor may take
+        (:class:`~hpfviz.field.gmg_graph.GraphHierarchy`)."""
         self.levels = [fine]
         while (n := np.count_nonzero(self.levels[-1].m)) > COARSEST and min(self.levels[-1].shape) > 2:
             lv = self.levels[-1]
             # stop the grid coarsening where 2x2 blocks would leak across walls (thin maze walls
             # at the coarse scale): a leaky coarse problem is a poor preconditioner (10x
             # iterations); below it the leak-free graph aggregation of gmg_graph takes over
-            if lv.leaky_blocks() > LEAK_TOL * n / 4:
+            coarse, leaky = lv.coarsen_counted()
+            if leaky > LEAK_TOL * n / 4:
                 break
-            self.levels.append(lv.coarsen())
+            self.levels.append(coarse)
         self.alpha = alpha
         self.nu = nu
         self._buffers: dict[Hashable, FloatArray] = {}
@@ -322,7 +312,7 @@ class GMG:
         # the fine level in packed float32 byte-code form when its stencil allows (eq. 1 problems)
         self.fine: PackedFine | None = None
         if packed and len(self.levels) > 1:
-            self.fine = PackedFine.build(fine.m, fine.cx, fine.cy, fine.dg)
+            self.fine = PackedFine.build(fine.m, fine.cx, fine.cy, fine.dg, reuse=self._take_fine(reuse))
         # intermediate grid levels packed too (vectorised sweeps; the last keeps the natural form
         # its exact / graph solve reads)
         self.packed_levels: dict[int, PackedLevel] = {}
@@ -333,8 +323,24 @@ class GMG:
         self.last = None
         if packed and packed_last and self.graph is not None and self.agg2d is not None and len(self.levels) > 1:
             lv = self.levels[-1]
-            self.last = PackedLast.build(lv, lv.diag, lv.invd32, self.agg2d,
-                                         reuse=reuse.last if self.reused_coarse and reuse is not None else None)
+            self.last = PackedLast.build(lv, self.agg2d, reuse=self._take_last(reuse))
+
+    @staticmethod
+    def _take_fine(old: GMG | None) -> PackedFine | None:
+        """``old``'s packed fine level, whose arrays a new one takes over; ``old`` goes on with
+        its natural fine level (the same operator and V-cycle, in the slower layout)."""
+        if old is None or old.fine is None:
+            return None
+        fine, old.fine = old.fine, None
+        return fine
+
+    @staticmethod
+    def _take_last(old: GMG | None) -> PackedLast | None:
+        """``old``'s packed last level (as :meth:`_take_fine`: ``old`` keeps its natural one)."""
+        if old is None or old.last is None:
+            return None
+        last, old.last = old.last, None
+        return last
 
     def _coarse_setup(self, max_lu: int, hint: GraphHierarchy | None = None) -> None:
         """Below the last grid level: a dense Cholesky solve when it is small, a sparse LU up to
@@ -461,14 +467,15 @@ def pcg(
     gmg: GMG, b: FloatArray, x0: FloatArray | None, tol: float, maxiter: int = 500, progress: Progress | None = None
 ) -> tuple[FloatArray, int, float]:
     """Preconditioned CG on the fine stencil; returns ``(x (ny, nx), iterations, relative
-    residual)``.  The vector updates are fused compiled loops (one pass each)."""
+    residual)``.  ``x0`` the initial guess (off the mask ignored, non-finite values as
+    ``np.nan_to_num`` has them).  The vector updates are fused compiled loops (one pass each)."""
     if gmg.fine is not None:
         return pcg_packed(gmg, gmg.fine, b, x0, tol, maxiter=maxiter, progress=progress)
     m = gmg.levels[0].m
     b = np.ascontiguousarray(np.where(m, b, 0.0))
     xp = np.zeros((b.shape[0] + 2, b.shape[1] + 2))
     if x0 is not None:
-        xp[1:-1, 1:-1] = np.where(m, x0, 0.0)
+        xp[1:-1, 1:-1] = np.nan_to_num(np.where(m, x0, 0.0))
     nb = float(np.sqrt(np.vdot(b, b))) or 1.0
     r = b - gmg.apply(xp)
 
@@ -488,7 +495,8 @@ class HierarchyCache:
     at a time (:class:`hpfviz.field.replan.Replanner`).
 
     Every solve rebuilds the fine level and the grid levels (exact for the new mask, and cheap:
-    compiled block sums), and takes the previous hierarchy's solve below them -- the sparse LU
+    compiled block sums, the packed levels and CG vectors written into the previous hierarchy's
+    arrays, :mod:`hpfviz.field.gmg_setup`), and takes the previous hierarchy's solve below them -- the sparse LU
     or dense Cholesky factor, or the graph levels, the costly part of a setup -- while
     :meth:`GMG._reuse_coarse` allows it.  After a solve that needed ``STALE_EXTRA`` iterations
     more than the last solve with a freshly built coarse solve, the next one builds afresh."""
@@ -537,13 +545,17 @@ def solve_gmg_problem(
     gm = GMG(Level(u, cx, cy, dg), reuse=None if cache is None else cache.take(),
              hint=None if cache is None else cache.hint)
     setup = time.perf_counter() - t0
-    x0 = None if x0_grid is None else np.nan_to_num(np.where(u, x0_grid, 0.0))
-    x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0, tol, maxiter=maxiter, progress=progress)
+    V = np.empty(u.shape)
+    domain, fixed = np.ascontiguousarray(prob.domain), np.ascontiguousarray(prob.fixed)
+    values = np.ascontiguousarray(prob.values, dtype=float)
+    if gm.fine is not None:  # assembled from the packed solution, no natural copy
+        X, it, res = pcg_packed_raw(gm, gm.fine, rhs, x0_grid, tol, maxiter=maxiter, progress=progress)
+        assemble_packed(X, domain, fixed, values, V)
+    else:
+        x, it, res = pcg(gm, np.ascontiguousarray(rhs), x0_grid, tol, maxiter=maxiter, progress=progress)
+        _assemble(x, domain, fixed, values, V)
     if cache is not None:
         cache.record(gm, it)
-    V = np.empty(u.shape)
-    _assemble(x, np.ascontiguousarray(prob.domain), np.ascontiguousarray(prob.fixed),
-              np.ascontiguousarray(prob.values, dtype=float), V)
     return V, SolveExtra(iterations=it, setup_s=setup, residual=res, levels=len(gm.levels),
                          reused=gm.reused_coarse)
 
@@ -554,7 +566,7 @@ def warm_up_coarse() -> None:
     a rebuild in a previous order (:mod:`hpfviz.field.gmg_ldl`), which the engine's small
     warm-up solves do not reach: squares of 90 x 90 and 180 x 180 (their last grid level 45 x 45,
     about 530 aggregates, below the fine level or below a packed level), solved, then rebuilt
-    with the first build as the hint."""
+    with the first build as the hint (and warm-started: the packed CG's start from a guess)."""
     for n in (90, 180):
         m = np.ones((n, n), dtype=bool)
         cx, cy = np.ones((n, n + 1)), np.ones((n + 1, n))
@@ -566,7 +578,7 @@ def warm_up_coarse() -> None:
         b[0, 0] = 1.0
         gm = GMG(Level(m, cx, cy, dg), max_lu=0)
         pcg(gm, b, None, 1e-3, maxiter=2)
-        pcg(GMG(Level(m, cx, cy, dg), max_lu=0, hint=gm.graph), b, None, 1e-3, maxiter=2)
+        pcg(GMG(Level(m, cx, cy, dg), max_lu=0, hint=gm.graph), b, b, 1e-3, maxiter=2)  # a warm start too
 
 
 WARM_UPS.append(warm_up_coarse)

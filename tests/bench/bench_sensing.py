@@ -6,9 +6,10 @@
    10 Hz drives the paper room (docs/reference-room.md, 10 m at n cells, inflate 1.5 cells); every
    re-solve of the run (a changed belief mask, warm-started from the previous field, its source
    kept at the start: hpfviz.field.replan) is timed.  Then the run's masks are replayed through
-   the default re-planner (warm start + the coarse solve reused), one that rebuilds its hierarchy
-   every time, and cold solves (no warm start, no reuse) of every fourth mask, interleaved in the
-   same process; wall and CPU medians.  Target: median <= 15 ms at 256^2.
+   the re-planner as the run uses it (source kept, remedy deferred), re-planners with the source
+   at the robot and the remedy at once (warm start + the coarse solve reused; hierarchy rebuilt
+   every time), and cold solves from the robot (no warm start, no reuse) of every fourth mask,
+   interleaved in the same process; wall and CPU medians.  Target: median <= 15 ms at 256^2.
 2. **A sensed run against the same run with full knowledge**: NADF (unit scaling) for
    ``--duration`` s of simulated time (or until it arrives), sensed and known-map, both in the
    Python fixed-step engine (the sensed loop runs there); the known-map run in the compiled
@@ -94,11 +95,13 @@ def resolve_bench(n: int) -> None:
     first = solve(plan_mask(first_mask, grid, start, goal, radius), grid, start, goal, terminal_radius=radius)
     reuse = Replanner(first, mask=first_mask)
     rebuild = Replanner(first, mask=first_mask, hierarchy=None)
-    deferred = Replanner(first, mask=first_mask)
+    deferred = Replanner(first, mask=first_mask, source="start")  # as the sensed loop in a static world
     direct = Replanner(first, mask=first_mask)
     out: dict[str, list[tuple[float, float]]] = {"as in a run (remedy deferred)": [], "warm + reused hierarchy": [],
                                                   "warm, hierarchy rebuilt": [], "same, direct remedy": [],
                                                   "cold": []}
+    # "as in a run": the source kept at the start, the remedy deferred; the others put the source at
+    # the robot and run the remedy at once (the cold solves too)
     for k, (mask, p) in enumerate(seq):
         for label, rp, defer in (("as in a run (remedy deferred)", deferred, True),
                                  ("warm + reused hierarchy", reuse, False),

@@ -5,7 +5,7 @@ A run that learns its world (a sensor's belief) or whose world moves hands every
 
 * skips the solve when the mask the solve sees is unchanged (:meth:`Replanner.changed`);
 * clears the goal's terminal cells and the robot's own cell from the mask (:func:`plan_mask`),
-  so the goal cell stays the sink and the robot's cell is a source even when a margin reaches it;
+  so the goal cell stays the sink and the robot stays in the domain even when a margin reaches it;
 * refuses (returns None) when the robot's cells are cut off from the goal's
   (:func:`goal_reachable`): the caller ends the run as ``unreachable`` or waits;
 * solves with V = 1 at the source and V = 0 at the goal, warm-started from the previous field:
@@ -13,9 +13,9 @@ A run that learns its world (a sensor's belief) or whose world moves hands every
   robot (``source="robot"``, the default: the field of "from here to the goal"), or it stays at
   the run's start (``source="start"``): then a changed mask perturbs the previous solution only
   near the changed cells and CG starts closer to the new one (about two CG iterations fewer per
-  re-solve, docs/sensing.md); a source cut off from the goal moves to where the robot is.  The robot's own cell is cleared either way, so the robot is always in the
-  domain, and a harmonic field has no local minimum there: it descends to the goal from every
-  cell of the domain.
+  re-solve, docs/sensing.md); a source cut off from the goal moves to where the robot is.  The
+  robot's own cell is cleared either way, so the robot is always in the domain, and a harmonic
+  field has no local minimum there: it descends to the goal from every cell of the domain.
 
 What is reused: the previous potential (as ``x0``), the solve options, and the multigrid's solve
 below its grid levels (a sparse LU or Cholesky factor, or the graph levels), kept in a

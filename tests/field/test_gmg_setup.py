@@ -92,7 +92,9 @@ def test_encode_last_is_the_level_packed(spec, seed2):
         C, D, Gd = arrays
         assert S.encode_last(lv.m, lv.cx, lv.cy, lv.dg, C, D, Gd)
         pk = F.PackedFine(lv.shape)
-        assert np.array_equal(D, pk.to_packed(lv.invd32, np.float32)) and np.array_equal(Gd, pk.to_packed(lv.diag))
+        with np.errstate(divide="ignore"):  # a random mask's isolated unknown has a zero diagonal
+            invd32 = lv.invd32
+        assert np.array_equal(D, pk.to_packed(invd32, np.float32)) and np.array_equal(Gd, pk.to_packed(lv.diag))
         for q, a in enumerate((lv.cx[:, :-1], lv.cx[:, 1:], lv.cy[:-1, :], lv.cy[1:, :])):
             assert np.array_equal(C[q], pk.to_packed(np.where(lv.m, a, 0.0)).astype(np.uint8))
     assert not S.encode_last(lv.m, lv.cx + 0.5, lv.cy, lv.dg, C, D, Gd)
@@ -113,7 +115,9 @@ def test_start_packs_the_guess_as_nan_to_num():
     assert np.array_equal(X, ref) and np.array_equal(np.signbit(X), np.signbit(ref))
     R, R32 = fine.zeros(), fine.zeros(np.float32)
     S.residual32(B, X, R, R32)
-    assert np.array_equal(R, B - X) and np.array_equal(R32, (B - X).astype(np.float32))
+    with np.errstate(over="ignore"):  # the guess's +-inf became +-1.8e308: float32 holds them as +-inf
+        ref32 = (B - X).astype(np.float32)
+    assert np.array_equal(R, B - X) and np.array_equal(R32, ref32)
 
 
 def test_assemble_packed_is_the_natural_assembly():

@@ -424,46 +424,26 @@ def sample_faces(rt: FloatArray, h: float, points: npt.ArrayLike) -> FloatArray:
 
 
 @jit
-def _centres_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray, out: FloatArray) -> tuple[float, int, int]:
-    """:func:`_centres`, and over the cells of ``domain`` off ``goal_cells`` (row-major) the min
-    of ``|out|``, the cells where it is 0, and their number."""
+def _centres_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray, out: FloatArray,
+                 store: bool) -> tuple[float, int, int]:
+    """Over the cells of ``domain`` off ``goal_cells`` (row-major) the min of the centre value's
+    magnitude (:func:`_centres`), the cells where it is 0, and their number; with ``store`` the
+    centre values of every cell go to ``out (ny, nx, 2)`` too (else ``out`` is not touched)."""
     ny, nx = rt.shape[0], rt.shape[1]
     lo = np.inf
     zeros = 0
     n = 0
     for j in range(ny):
         for i in range(nx):
-            out[j, i, 0] = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
-            out[j, i, 1] = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
-            if domain[j, i] and not goal_cells[j, i]:
-                v = np.sqrt(out[j, i, 0] * out[j, i, 0] + out[j, i, 1] * out[j, i, 1])
-                lo = min(lo, v)
-                zeros += v == 0.0
-                n += 1
-    return lo, zeros, n
-
-
-def centre_values_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[FloatArray, float, int]:
-    """``(centre_values(rt), min |value|, cells of value 0)`` with the min and the count over the
-    ``domain`` cells off ``goal_cells`` (``(0.0, 1)`` when there are none), in one compiled pass."""
-    out = np.empty(rt.shape[:2] + (2,))
-    lo, zeros, n = _centres_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
-                                np.ascontiguousarray(goal_cells, dtype=np.bool_), out)
-    return (out, float(lo), int(zeros)) if n else (out, 0.0, 1)
-
-
-@jit
-def _descent_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[float, int, int]:
-    """The min, zeros and count of :func:`_centres_min` without the centre values stored."""
-    ny, nx = rt.shape[0], rt.shape[1]
-    lo = np.inf
-    zeros = 0
-    n = 0
-    for j in range(ny):
-        for i in range(nx):
-            if domain[j, i] and not goal_cells[j, i]:
-                gx = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
-                gy = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
+            keep = domain[j, i] and not goal_cells[j, i]
+            if not (store or keep):
+                continue
+            gx = _axis(rt[j, i, 0], rt[j, i, 1], rt[j, i, 4], 0.5)
+            gy = _axis(rt[j, i, 2], rt[j, i, 3], rt[j, i, 5], 0.5)
+            if store:
+                out[j, i, 0] = gx
+                out[j, i, 1] = gy
+            if keep:
                 v = np.sqrt(gx * gx + gy * gy)
                 lo = min(lo, v)
                 zeros += v == 0.0
@@ -471,12 +451,25 @@ def _descent_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tu
     return lo, zeros, n
 
 
+def _min_of_centres(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray, out: FloatArray,
+                    store: bool) -> tuple[float, int]:
+    lo, zeros, n = _centres_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
+                                np.ascontiguousarray(goal_cells, dtype=np.bool_), out, store)
+    return (float(lo), int(zeros)) if n else (0.0, 1)
+
+
+def centre_values_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[FloatArray, float, int]:
+    """``(centre_values(rt), min |value|, cells of value 0)`` with the min and the count over the
+    ``domain`` cells off ``goal_cells`` (``(0.0, 1)`` when there are none), in one compiled pass."""
+    out = np.empty(rt.shape[:2] + (2,))
+    lo, zeros = _min_of_centres(rt, domain, goal_cells, out, True)
+    return out, lo, zeros
+
+
 def descent_min(rt: FloatArray, domain: BoolArray, goal_cells: BoolArray) -> tuple[float, int]:
     """``centre_values_min(rt, domain, goal_cells)[1:]``: (min |centre value|, cells where it is 0)
     over the ``domain`` cells off ``goal_cells``, without the values."""
-    lo, zeros, n = _descent_min(np.ascontiguousarray(rt, dtype=float), np.ascontiguousarray(domain, dtype=np.bool_),
-                                np.ascontiguousarray(goal_cells, dtype=np.bool_))
-    return (float(lo), int(zeros)) if n else (0.0, 1)
+    return _min_of_centres(rt, domain, goal_cells, np.empty((0, 0, 2)), False)
 
 
 def centre_values(rt: FloatArray) -> FloatArray:
